@@ -1,0 +1,162 @@
+"""Configuration of the `latent_action` policy (Losey et al., "Controlling Assistive Robots with Learned
+Latent Actions", ICRA 2020, §IV)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.optim.optimizers import AdamConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+#: The paper's five embeddings. `c*` models condition the decoder on the state: φ(z, s) instead of φ'(z).
+MODELS = ("pca", "ae", "vae", "cae", "cvae")
+#: Observation key that carries the operator's joystick input at run time.
+OBS_LATENT = "observation.latent"
+
+
+@PreTrainedConfig.register_subclass("latent_action")
+@dataclass
+class LatentActionConfig(PreTrainedConfig):
+    """Configuration of the latent-action autoencoder.
+
+    An encoder ψ(s, a) embeds a demonstrated (state, action) pair into a low-dimensional latent action z;
+    a decoder reconstructs the action from z alone (φ'(z): PCA, AE, VAE) or from z and the current state
+    (φ(z, s): cAE, cVAE). At run time the operator's joystick *is* z, read from `latent_key`.
+
+    The defaults are the paper's: 2-4 linear layers with tanh, Adam with lr 1e-2, and a KL weight below 1
+    for the variational models to avoid posterior collapse.
+
+    Args:
+        model: Embedding, one of `pca | ae | vae | cae | cvae`. `pca` is a linear autoencoder on the
+            action (under `lerobot-train` it is trained by gradient descent and converges to the PCA
+            subspace; `lerobot-latent-train` fits it in closed form by SVD).
+        latent_dim: Dimension d of the latent action (the joystick's axes), smaller than the action's.
+        hidden_dim: Width of the hidden layers of encoder and decoder.
+        num_layers: Linear layers in the encoder and in the decoder (2 to 4), with tanh between them.
+        kl_weight: Weight of KL(N(μ, σ) ‖ N(0, 1)) in the loss of `vae` and `cvae`; below 1 by default.
+        condition_keys: Observation keys (concatenated in this order) that the encoder always sees and
+            that the decoder of `cae`/`cvae` is conditioned on.
+        latent_key: Observation key of the operator's latent input at inference, shape `(latent_dim,)`.
+        latent_range: Latent inputs are clipped to `[-latent_range, latent_range]`. Deterministic models
+            standardize their latent (a non-affine batch norm), so ±1 means ±1 standard deviation of the
+            demonstrations for every model, as the VAE prior does for the variational ones.
+        deadband: Joystick deadband used by `LatentController`: |z| below it gives a zero command.
+        action_min: Lowest allowed action per dimension, in action units. `None` takes the demonstrated
+            minimum from the dataset statistics when the processors are built.
+        action_max: Highest allowed action per dimension (`None`: the demonstrated maximum).
+        optimizer_lr: Adam learning rate (the paper's 1e-2).
+        optimizer_weight_decay: Adam weight decay.
+        scheduler_warmup_steps: Linear warm-up steps of the cosine learning-rate schedule.
+        scheduler_decay_steps: Length of the cosine decay (auto-scaled by LeRobot to shorter runs).
+        scheduler_decay_lr: Learning rate at the end of the decay.
+    """
+
+    model: str = "cvae"
+    latent_dim: int = 1
+    hidden_dim: int = 30
+    num_layers: int = 3
+    kl_weight: float = 0.01
+    condition_keys: list[str] = field(default_factory=lambda: [OBS_STATE])
+    latent_key: str = OBS_LATENT
+    latent_range: float = 1.0
+    deadband: float = 0.05
+    action_min: list[float] | None = None
+    action_max: list[float] | None = None
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "STATE": NormalizationMode.MEAN_STD,
+            "ENV": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+        }
+    )
+
+    optimizer_lr: float = 1e-2
+    optimizer_weight_decay: float = 0.0
+    scheduler_warmup_steps: int = 100
+    scheduler_decay_steps: int = 15_000
+    scheduler_decay_lr: float = 1e-4
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.model not in MODELS:
+            raise ValueError(f"--policy.model must be one of {MODELS}, got '{self.model}'.")
+        if not 2 <= self.num_layers <= 4:
+            raise ValueError(
+                f"--policy.num_layers must be 2, 3 or 4 (the paper's range), got {self.num_layers}."
+            )
+        if self.latent_dim < 1 or self.hidden_dim < 1:
+            raise ValueError("--policy.latent_dim and --policy.hidden_dim must be positive.")
+        if self.kl_weight < 0:
+            raise ValueError(f"--policy.kl_weight must be non-negative, got {self.kl_weight}.")
+        if self.latent_range <= 0 or self.deadband < 0:
+            raise ValueError("--policy.latent_range must be positive and --policy.deadband non-negative.")
+        if not self.condition_keys:
+            raise ValueError("--policy.condition_keys needs at least one observation key.")
+
+    @property
+    def is_variational(self) -> bool:
+        return self.model in ("vae", "cvae")
+
+    @property
+    def is_conditional(self) -> bool:
+        return self.model in ("cae", "cvae")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig:
+        return CosineDecayWithWarmupSchedulerConfig(
+            num_warmup_steps=self.scheduler_warmup_steps,
+            num_decay_steps=self.scheduler_decay_steps,
+            peak_lr=self.optimizer_lr,
+            decay_lr=self.scheduler_decay_lr,
+        )
+
+    @property
+    def condition_dim(self) -> int:
+        return sum(self.input_features[key].shape[0] for key in self.condition_keys)
+
+    @property
+    def action_dim(self) -> int:
+        return self.output_features[ACTION].shape[0]
+
+    def validate_features(self) -> None:
+        """Check the dataset provides what the model needs, and declare the operator's latent input."""
+        inputs, outputs = self.input_features or {}, self.output_features or {}
+        missing = [key for key in self.condition_keys if key not in inputs]
+        if missing:
+            raise ValueError(
+                f"The latent_action policy conditions on {missing}, but the dataset has no such feature "
+                f"(it has {sorted(inputs)}). Record '{OBS_STATE}' in the dataset, or choose existing keys "
+                "with --policy.condition_keys."
+            )
+        if ACTION not in outputs:
+            raise ValueError(
+                f"The latent_action policy reconstructs '{ACTION}', but the dataset has no '{ACTION}' feature."
+            )
+        if self.latent_dim >= self.action_dim:
+            raise ValueError(
+                f"--policy.latent_dim ({self.latent_dim}) must be smaller than the action dimension "
+                f"({self.action_dim}): a latent action is a low-dimensional embedding."
+            )
+        for name, bound in (("action_min", self.action_min), ("action_max", self.action_max)):
+            if bound is not None and len(bound) != self.action_dim:
+                raise ValueError(f"--policy.{name} needs {self.action_dim} values, got {len(bound)}.")
+        inputs[self.latent_key] = PolicyFeature(type=FeatureType.STATE, shape=(self.latent_dim,))
+        self.input_features = inputs

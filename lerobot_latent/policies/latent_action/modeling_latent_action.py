@@ -1,0 +1,157 @@
+"""The latent-action autoencoders of Losey et al. (ICRA 2020, §IV) as a LeRobot policy.
+
+    encoder ψ(s, a) → z            (PCA: ψ(a); AE, cAE)      or → (μ, log σ²)   (VAE, cVAE)
+    decoder φ'(z) → â              (PCA, AE, VAE)            or  φ(z, s) → â    (cAE, cVAE)
+    loss = ‖a − â‖² + kl_weight · KL(N(μ, σ²) ‖ N(0, 1))   (the KL term only for VAE and cVAE)
+
+All tensors here are normalized by the policy's processors; `select_action` decodes the operator's
+latent input (`config.latent_key`) together with the current conditioning state.
+"""
+
+from __future__ import annotations
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION
+from torch import Tensor, nn
+
+from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+
+
+def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> nn.Sequential:
+    """`num_layers` linear layers with tanh between them (the paper's encoder/decoder shape)."""
+    dims = [in_dim] + [hidden_dim] * (num_layers - 1) + [out_dim]
+    layers: list[nn.Module] = []
+    for i, (d_in, d_out) in enumerate(zip(dims[:-1], dims[1:], strict=True)):
+        layers.append(nn.Linear(d_in, d_out))
+        if i < num_layers - 1:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
+
+
+class LatentActionModel(nn.Module):
+    """Encoder and decoder of one of the five embeddings (see module docstring)."""
+
+    def __init__(self, config: LatentActionConfig, condition_dim: int, action_dim: int):
+        super().__init__()
+        self.config = config
+        d = config.latent_dim
+        if config.model == "pca":
+            self.encoder = nn.Linear(action_dim, d)
+            self.decoder = nn.Linear(d, action_dim)
+        else:
+            encoder_out = 2 * d if config.is_variational else d
+            decoder_in = d + condition_dim if config.is_conditional else d
+            self.encoder = make_mlp(
+                condition_dim + action_dim, config.hidden_dim, encoder_out, config.num_layers
+            )
+            self.decoder = make_mlp(decoder_in, config.hidden_dim, action_dim, config.num_layers)
+        # Deterministic latents are standardized so that the joystick range means the same for every
+        # model; the VAE's prior already does this for the variational ones.
+        self.latent_norm = None if config.is_variational else nn.BatchNorm1d(d, affine=False)
+
+    def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
+        """Return the latent (the posterior mean for VAEs) and, for VAEs, the log-variance."""
+        if self.config.model == "pca":
+            out = self.encoder(action)
+        else:
+            out = self.encoder(torch.cat([state, action], dim=-1))
+        if self.config.is_variational:
+            mean, log_var = out.chunk(2, dim=-1)
+            return mean, log_var.clamp(-10.0, 10.0)
+        return self.latent_norm(out), None
+
+    def decode(self, latent: Tensor, state: Tensor) -> Tensor:
+        """φ(z, s) for conditional models, φ'(z) otherwise."""
+        if self.config.is_conditional:
+            return self.decoder(torch.cat([latent, state], dim=-1))
+        return self.decoder(latent)
+
+
+class LatentActionPolicy(PreTrainedPolicy):
+    """LeRobot policy wrapping `LatentActionModel`: trains on (state, action) pairs, acts from (z, state)."""
+
+    config_class = LatentActionConfig
+    name = "latent_action"
+
+    def __init__(self, config: LatentActionConfig, dataset_stats=None, dataset_meta=None, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = LatentActionModel(config, config.condition_dim, config.action_dim)
+
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        """Stateless: nothing to clear between episodes."""
+
+    def condition(self, batch: dict[str, Tensor]) -> Tensor:
+        """The conditioning state: `config.condition_keys` concatenated."""
+        return torch.cat([batch[key] for key in self.config.condition_keys], dim=-1)
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Training loss on a normalized batch of (state, action) pairs."""
+        state, action = self.condition(batch), batch[ACTION]
+        mean, log_var = self.model.encode(state, action)
+        if log_var is not None and self.training:
+            latent = mean + torch.randn_like(mean) * torch.exp(0.5 * log_var)
+        else:
+            latent = mean
+        reconstruction = self.model.decode(latent, state)
+        recon_loss = nn.functional.mse_loss(reconstruction, action)
+        loss = recon_loss
+        info = {"recon_loss": recon_loss.item()}
+        if log_var is not None:
+            kl = -0.5 * torch.mean(torch.sum(1 + log_var - mean.pow(2) - log_var.exp(), dim=-1))
+            loss = loss + self.config.kl_weight * kl
+            info["kl"] = kl.item()
+        return loss, info
+
+    @torch.no_grad()
+    def reconstruct(self, batch: dict[str, Tensor]) -> Tensor:
+        """Deterministic reconstruction â = φ(ψ(s, a), s) of a normalized batch (posterior mean for VAEs)."""
+        state = self.condition(batch)
+        latent, _ = self.model.encode(state, batch[ACTION])
+        return self.model.decode(latent, state)
+
+    @torch.no_grad()
+    def encode(self, batch: dict[str, Tensor]) -> Tensor:
+        """The latent action of each (state, action) pair (posterior mean for VAEs)."""
+        latent, _ = self.model.encode(self.condition(batch), batch[ACTION])
+        return latent
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """Decode the operator's latent input into a (normalized) action of shape `(B, action_dim)`.
+
+        Latents are clipped to `±latent_range`. Rows whose latent or state is not finite come out as NaN,
+        which the postprocessor's `latent_action_safety` step turns into a zero action.
+        """
+        key = self.config.latent_key
+        if key not in batch:
+            raise KeyError(
+                f"select_action needs the operator's latent input under '{key}' "
+                f"(shape (batch, {self.config.latent_dim})), but the batch only has {sorted(batch)}."
+            )
+        latent = torch.as_tensor(batch[key], dtype=torch.float32)
+        if latent.dim() == 1:
+            latent = latent.unsqueeze(0)
+        if latent.shape[-1] != self.config.latent_dim:
+            raise ValueError(
+                f"'{key}' must have {self.config.latent_dim} entries per row, got shape {tuple(latent.shape)}."
+            )
+        state = self.condition(batch)
+        bad = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1))
+        latent = torch.nan_to_num(latent).clamp(-self.config.latent_range, self.config.latent_range)
+        was_training = self.training
+        self.eval()
+        action = self.model.decode(latent.to(state.device), torch.nan_to_num(state))
+        self.train(was_training)
+        action[bad] = torch.nan
+        return action
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """A chunk of one action, `(B, 1, action_dim)`."""
+        return self.select_action(batch).unsqueeze(1)

@@ -1,0 +1,120 @@
+"""Pre- and post-processing pipelines of the `latent_action` policy, built from LeRobot's processor steps.
+
+Preprocessor: rename → add batch dim → device → normalize (state and action; the latent passes through).
+Postprocessor: unnormalize → `latent_action_safety` (non-finite rows → zero, clip to action limits) → CPU.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from lerobot.configs.types import PipelineFeatureType, PolicyFeature
+from lerobot.processor import (
+    AddBatchDimensionProcessorStep,
+    DeviceProcessorStep,
+    NormalizerProcessorStep,
+    PolicyAction,
+    PolicyActionProcessorStep,
+    PolicyProcessorPipeline,
+    ProcessorStepRegistry,
+    RenameObservationsProcessorStep,
+    UnnormalizerProcessorStep,
+)
+from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
+from lerobot.utils.constants import (
+    ACTION,
+    POLICY_POSTPROCESSOR_DEFAULT_NAME,
+    POLICY_PREPROCESSOR_DEFAULT_NAME,
+)
+
+from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+
+
+@dataclass
+@ProcessorStepRegistry.register(name="latent_action_safety")
+class LatentActionSafetyStep(PolicyActionProcessorStep):
+    """Final guard on commands: rows with any non-finite entry become zero, then clip to the limits.
+
+    Args:
+        action_min: Lowest allowed value per action dimension (action units).
+        action_max: Highest allowed value per action dimension (action units).
+    """
+
+    action_min: list[float] = field(default_factory=list)
+    action_max: list[float] = field(default_factory=list)
+
+    def action(self, action: PolicyAction) -> PolicyAction:
+        low = torch.as_tensor(self.action_min, dtype=action.dtype, device=action.device)
+        high = torch.as_tensor(self.action_max, dtype=action.dtype, device=action.device)
+        finite_rows = torch.isfinite(action).all(dim=-1, keepdim=True)
+        safe = torch.where(finite_rows, action, torch.zeros_like(action))
+        return torch.minimum(torch.maximum(safe, low), high)
+
+    def get_config(self) -> dict[str, Any]:
+        return {"action_min": list(self.action_min), "action_max": list(self.action_max)}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+def action_limits(
+    config: LatentActionConfig, dataset_stats: dict[str, dict[str, Any]] | None
+) -> tuple[list[float], list[float]]:
+    """The configured action limits, falling back to the demonstrated range in the dataset statistics."""
+    stats = (dataset_stats or {}).get(ACTION, {})
+    limits = []
+    for name, configured in (("min", config.action_min), ("max", config.action_max)):
+        if configured is not None:
+            limits.append([float(v) for v in configured])
+        elif name in stats:
+            limits.append([float(v) for v in torch.as_tensor(stats[name]).flatten()])
+        else:
+            raise ValueError(
+                f"No action limits: set --policy.action_{name} or provide dataset statistics with "
+                f"'{ACTION}.{name}'."
+            )
+    return limits[0], limits[1]
+
+
+def make_latent_action_pre_post_processors(
+    config: LatentActionConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """Build the policy's processors; `dataset_stats` supplies normalization and default action limits."""
+    action_min, action_max = action_limits(config, dataset_stats)
+    input_steps = [
+        RenameObservationsProcessorStep(rename_map={}),
+        AddBatchDimensionProcessorStep(),
+        DeviceProcessorStep(device=config.device),
+        NormalizerProcessorStep(
+            features={**config.input_features, **config.output_features},
+            norm_map=config.normalization_mapping,
+            stats=dataset_stats,
+            device=config.device,
+        ),
+    ]
+    output_steps = [
+        UnnormalizerProcessorStep(
+            features=config.output_features, norm_map=config.normalization_mapping, stats=dataset_stats
+        ),
+        LatentActionSafetyStep(action_min=action_min, action_max=action_max),
+        DeviceProcessorStep(device="cpu"),
+    ]
+    return (
+        PolicyProcessorPipeline[dict[str, Any], dict[str, Any]](
+            steps=input_steps, name=POLICY_PREPROCESSOR_DEFAULT_NAME
+        ),
+        PolicyProcessorPipeline[PolicyAction, PolicyAction](
+            steps=output_steps,
+            name=POLICY_POSTPROCESSOR_DEFAULT_NAME,
+            to_transition=policy_action_to_transition,
+            to_output=transition_to_policy_action,
+        ),
+    )

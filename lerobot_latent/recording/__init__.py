@@ -1,0 +1,1 @@
+"""Recording scripted demonstrations into LeRobot datasets (`lerobot-latent-record`)."""

@@ -1,0 +1,6 @@
+"""Tasks: registering this package makes every `--env.type=` of lerobot-latent known to LeRobot."""
+
+from lerobot_latent.tasks import planar
+from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec, LatentTaskConfig
+
+__all__ = ["Demonstrator", "EpisodeSpec", "LatentTaskConfig", "planar"]

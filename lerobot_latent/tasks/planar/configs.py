@@ -1,0 +1,78 @@
+"""LeRobot `EnvConfig`s of the planar simulations: `--env.type=planar_sine` and friends."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+
+
+def _state_action_features(dim: int) -> dict[str, PolicyFeature]:
+    return {
+        "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(dim,)),
+        ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(dim,)),
+    }
+
+
+@dataclass
+class PlanarTaskConfig(LatentTaskConfig):
+    """Common fields of the planar tasks.
+
+    Args:
+        max_joint_velocity: Joint-velocity limit of the arm (rad/s), also the action-space bound.
+        link_length: Length of each of the equal links.
+    """
+
+    fps: int = 10
+    episode_length: int = 100
+    num_episodes: int = 100
+    max_joint_velocity: float = 1.0
+    link_length: float = 1.0
+    features_map: dict[str, str] = field(default_factory=lambda: {"agent_pos": OBS_STATE, ACTION: ACTION})
+
+    @property
+    def robot_type(self) -> str:
+        return "planar_arm"
+
+    @property
+    def gym_id(self) -> str:
+        return f"lerobot_latent/{self.task}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "dt": 1.0 / self.fps,
+            "max_joint_velocity": self.max_joint_velocity,
+            "link_length": self.link_length,
+        }
+
+
+@EnvConfig.register_subclass("planar_sine")
+@dataclass
+class PlanarSineEnvConfig(PlanarTaskConfig):
+    """Sine: a 5-joint arm moves its end effector along a sine wave (1-DoF latent).
+
+    Args:
+        posture_spread: Spread (rad) of the redundant postures that episodes start from.
+        speed_min: Slowest mean demonstration speed along the wave (units/s).
+        speed_max: Fastest mean demonstration speed along the wave (units/s).
+    """
+
+    task: str = "PlanarSine-v0"
+    posture_spread: float = 0.3
+    speed_min: float = 0.2
+    speed_max: float = 0.6
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
+
+    def make_demonstrator(self) -> Demonstrator:
+        from lerobot_latent.tasks.planar.sine import SineDemonstrator
+
+        return SineDemonstrator(speed_range=(self.speed_min, self.speed_max))

@@ -1,0 +1,140 @@
+"""Sine (paper §V-A): one 5-joint arm moves its end effector along a sine wave, a 1-DoF latent task."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
+from lerobot_latent.tasks.planar import kinematics
+from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
+
+
+@dataclass(frozen=True)
+class SineWave:
+    """The curve `y = offset + amplitude·sin(2π x / wavelength)` for `x_min ≤ x ≤ x_max`."""
+
+    amplitude: float = 0.5
+    wavelength: float = 2.0
+    offset: float = 3.0
+    x_min: float = -1.5
+    x_max: float = 1.5
+
+    def point(self, x: np.ndarray | float) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        y = self.offset + self.amplitude * np.sin(2 * np.pi * x / self.wavelength)
+        return np.stack([x, y], axis=-1)
+
+    def slope(self, x: np.ndarray | float) -> np.ndarray:
+        k = 2 * np.pi / self.wavelength
+        return self.amplitude * k * np.cos(k * np.asarray(x, dtype=np.float64))
+
+    def unit_tangent(self, x: np.ndarray | float) -> np.ndarray:
+        """Direction of increasing x along the wave, shape `(..., 2)`."""
+        slope = self.slope(x)
+        tangent = np.stack([np.ones_like(slope), slope], axis=-1)
+        return tangent / np.linalg.norm(tangent, axis=-1, keepdims=True)
+
+    def nearest_x(self, position: np.ndarray, resolution: int = 2001) -> np.ndarray:
+        """Parameter of the wave point nearest to each `position` (shape `(..., 2)`)."""
+        grid = np.linspace(self.x_min, self.x_max, resolution)
+        curve = self.point(grid)
+        distances = np.linalg.norm(np.asarray(position)[..., None, :] - curve, axis=-1)
+        return grid[np.argmin(distances, axis=-1)]
+
+    def distance(self, position: np.ndarray) -> np.ndarray:
+        """Distance from each `position` to the wave."""
+        return np.linalg.norm(np.asarray(position) - self.point(self.nearest_x(position)), axis=-1)
+
+
+#: A comfortable elbow-up posture whose end effector is near the middle of the wave.
+HOME_POSTURE = np.array([1.2, 0.5, -0.3, -0.4, -0.6])
+
+
+class PlanarSineEnv(PlanarArmEnv):
+    """A 5-joint planar arm whose end effector should move along a sine wave.
+
+    Episodes start from varied redundant postures whose end effector already lies on the wave, so the
+    joint configuration is not a function of the position along the wave alone.
+
+    Args:
+        wave: The sine wave to follow.
+        posture_spread: Standard deviation (rad) of the random joint offsets from `HOME_POSTURE` that seed
+            each initial posture before it is projected onto the wave.
+        **arm_kwargs: Forwarded to `PlanarArmEnv` (link length, dt, velocity limit, render mode).
+    """
+
+    def __init__(self, wave: SineWave | None = None, posture_spread: float = 0.3, **arm_kwargs: Any):
+        super().__init__(n_joints=5, n_arms=1, **arm_kwargs)
+        self.wave = wave or SineWave()
+        self.posture_spread = posture_spread
+
+    def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
+        """A random posture with its end effector on a random point of the wave."""
+        while True:
+            seed_posture = HOME_POSTURE + rng.normal(0.0, self.posture_spread, size=self.n_joints)
+            target = self.wave.point(rng.uniform(self.wave.x_min + 0.2, self.wave.x_max - 0.2))
+            q = kinematics.inverse_kinematics(target, seed_posture, self.link_length)
+            if np.linalg.norm(kinematics.end_effector(q, self.link_length) - target) < 1e-4:
+                return q
+
+    def task_error(self, q: np.ndarray) -> float:
+        return float(self.wave.distance(kinematics.end_effector(q, self.link_length)))
+
+    def draw_task(self, ax) -> None:
+        curve = self.wave.point(np.linspace(self.wave.x_min, self.wave.x_max, 200))
+        ax.plot(curve[:, 0], curve[:, 1], color="0.6", lw=1.5)
+
+
+class SineDemonstrator(Demonstrator):
+    """Moves the end effector along the wave at a smoothly varying speed, reversing at the wave's ends.
+
+    Redundancy is resolved by damped least squares on the Jacobian, with a null-space pull towards the
+    episode's initial posture, so each demonstration keeps its own smooth joint coordination.
+
+    Args:
+        speed_range: Range of the episode's mean speed along the wave (units/s).
+        speed_variation: Relative amplitude of the slow speed oscillation within an episode.
+    """
+
+    goal_names = ("direction", "speed")
+
+    def __init__(self, speed_range: tuple[float, float] = (0.2, 0.6), speed_variation: float = 0.25):
+        self.speed_range = speed_range
+        self.speed_variation = speed_variation
+
+    def reset(
+        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
+    ) -> EpisodeSpec:
+        self.env: PlanarSineEnv = env.unwrapped
+        q = observation["agent_pos"].astype(np.float64)
+        self.posture = q
+        self.x = float(self.env.wave.nearest_x(kinematics.end_effector(q, self.env.link_length)))
+        self.direction = float(rng.choice([-1.0, 1.0]))
+        self.speed = float(rng.uniform(*self.speed_range))
+        self.phase = float(rng.uniform(0, 2 * np.pi))
+        self.period = float(rng.uniform(4.0, 10.0))
+        self.t = 0.0
+        side = "right" if self.direction > 0 else "left"
+        return EpisodeSpec(
+            task=f"move the end effector {side} along the sine wave",
+            goal=np.array([self.direction, self.speed], dtype=np.float32),
+        )
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        env, wave = self.env, self.env.wave
+        q = observation["agent_pos"].astype(np.float64)
+        speed = self.speed * (
+            1 + self.speed_variation * np.sin(2 * np.pi * self.t / self.period + self.phase)
+        )
+        dx = speed * env.dt / np.sqrt(1 + wave.slope(self.x) ** 2)
+        if not wave.x_min <= self.x + self.direction * dx <= wave.x_max:
+            self.direction = -self.direction
+        self.x += self.direction * dx
+        self.t += env.dt
+        ee_velocity = (wave.point(self.x) - kinematics.end_effector(q, env.link_length)) / env.dt
+        velocity = kinematics.redundancy_resolved_velocity(q, ee_velocity, self.posture, env.link_length)
+        return np.clip(velocity, -env.max_joint_velocity, env.max_joint_velocity).astype(np.float32)

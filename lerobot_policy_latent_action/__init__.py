@@ -1,0 +1,11 @@
+"""LeRobot plugin entry point.
+
+LeRobot 0.4.4 imports every installed distribution whose name starts with `lerobot_policy_`, as the
+module of exactly that name. Importing this module registers `--policy.type=latent_action` and every
+`--env.type` of lerobot-latent.
+"""
+
+import lerobot_latent.tasks  # noqa: F401
+from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+
+__all__ = ["LatentActionConfig", "LatentActionPolicy"]
