@@ -47,6 +47,11 @@ class LatentActionConfig(PreTrainedConfig):
         action_min: Lowest allowed action per dimension, in action units. `None` takes the demonstrated
             minimum from the dataset statistics when the processors are built.
         action_max: Highest allowed action per dimension (`None`: the demonstrated maximum).
+        task: Task the embedding was learned for, written into the Hub model card. `None`: filled from
+            the training dataset's task strings.
+        device: Torch device; the models are tiny MLPs, fastest on the CPU.
+        push_to_hub: Push the trained checkpoint to the Hub (needs `repo_id`). Off by default, unlike
+            LeRobot's other policies, because lerobot-latent's workflows run offline.
         optimizer_lr: Adam learning rate (the paper's 1e-2).
         optimizer_weight_decay: Adam weight decay.
         scheduler_warmup_steps: Linear warm-up steps of the cosine learning-rate schedule.
@@ -65,6 +70,9 @@ class LatentActionConfig(PreTrainedConfig):
     deadband: float = 0.05
     action_min: list[float] | None = None
     action_max: list[float] | None = None
+    task: str | None = None
+    push_to_hub: bool = False
+    device: str | None = "cpu"
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {

@@ -11,11 +11,13 @@ latent input (`config.latent_key`) together with the current conditioning state.
 from __future__ import annotations
 
 import torch
+from huggingface_hub import ModelCard
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+from lerobot_latent.policies.latent_action.model_card import make_model_card
 
 
 def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> nn.Sequential:
@@ -77,8 +79,28 @@ class LatentActionPolicy(PreTrainedPolicy):
     def __init__(self, config: LatentActionConfig, dataset_stats=None, dataset_meta=None, **kwargs):
         super().__init__(config)
         config.validate_features()
+        if config.task is None and dataset_meta is not None and dataset_meta.tasks is not None:
+            config.task = "; ".join(list(dataset_meta.tasks.index)[:3])
         self.config = config
         self.model = LatentActionModel(config, config.condition_dim, config.action_dim)
+
+    def generate_model_card(
+        self, dataset_repo_id: str, model_type: str, license: str | None, tags: list[str] | None
+    ) -> ModelCard:
+        """The Hub model card (used by `push_model_to_hub`): names the task, the embedding and the dataset."""
+        return make_model_card(
+            model=self.config.model,
+            task=self.config.task,
+            dataset_repo_id=dataset_repo_id,
+            repo_id=self.config.repo_id,
+            latent_dim=self.config.latent_dim,
+            action_dim=self.config.action_dim,
+            latent_key=self.config.latent_key,
+            condition_keys=self.config.condition_keys,
+            conditional=self.config.is_conditional,
+            license=license,
+            tags=tags,
+        )
 
     def get_optim_params(self) -> dict:
         return self.parameters()

@@ -63,7 +63,7 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
     """
 
     task: str = "PlanarSine-v0"
-    posture_spread: float = 0.3
+    posture_spread: float = 0.1
     speed_min: float = 0.2
     speed_max: float = 0.6
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))

@@ -38,12 +38,24 @@ class SineWave:
         tangent = np.stack([np.ones_like(slope), slope], axis=-1)
         return tangent / np.linalg.norm(tangent, axis=-1, keepdims=True)
 
-    def nearest_x(self, position: np.ndarray, resolution: int = 2001) -> np.ndarray:
-        """Parameter of the wave point nearest to each `position` (shape `(..., 2)`)."""
+    def nearest_x(self, position: np.ndarray, resolution: int = 601, newton_steps: int = 3) -> np.ndarray:
+        """Parameter of the wave point nearest to each `position` (shape `(..., 2)`).
+
+        A grid search brackets the nearest point; Newton steps on d/dx ‖p(x) − position‖² refine it.
+        """
+        position = np.asarray(position, dtype=np.float64)
         grid = np.linspace(self.x_min, self.x_max, resolution)
-        curve = self.point(grid)
-        distances = np.linalg.norm(np.asarray(position)[..., None, :] - curve, axis=-1)
-        return grid[np.argmin(distances, axis=-1)]
+        distances = np.linalg.norm(position[..., None, :] - self.point(grid), axis=-1)
+        x = grid[np.argmin(distances, axis=-1)]
+        k = 2 * np.pi / self.wavelength
+        for _ in range(newton_steps):
+            dy = position[..., 1] - self.point(x)[..., 1]
+            slope = self.slope(x)
+            curvature = -self.amplitude * k**2 * np.sin(k * x)
+            gradient = (x - position[..., 0]) - dy * slope
+            hessian = 1 + slope**2 - dy * curvature
+            x = np.clip(x - gradient / hessian, self.x_min, self.x_max)
+        return x
 
     def distance(self, position: np.ndarray) -> np.ndarray:
         """Distance from each `position` to the wave."""
@@ -67,7 +79,7 @@ class PlanarSineEnv(PlanarArmEnv):
         **arm_kwargs: Forwarded to `PlanarArmEnv` (link length, dt, velocity limit, render mode).
     """
 
-    def __init__(self, wave: SineWave | None = None, posture_spread: float = 0.3, **arm_kwargs: Any):
+    def __init__(self, wave: SineWave | None = None, posture_spread: float = 0.1, **arm_kwargs: Any):
         super().__init__(n_joints=5, n_arms=1, **arm_kwargs)
         self.wave = wave or SineWave()
         self.posture_spread = posture_spread
@@ -92,8 +104,8 @@ class PlanarSineEnv(PlanarArmEnv):
 class SineDemonstrator(Demonstrator):
     """Moves the end effector along the wave at a smoothly varying speed, reversing at the wave's ends.
 
-    Redundancy is resolved by damped least squares on the Jacobian, with a null-space pull towards the
-    episode's initial posture, so each demonstration keeps its own smooth joint coordination.
+    Redundancy is resolved smoothly by damped least squares on the Jacobian (the minimum-norm joint
+    velocity), so each demonstration keeps the joint coordination of its own initial posture.
 
     Args:
         speed_range: Range of the episode's mean speed along the wave (units/s).
@@ -110,9 +122,6 @@ class SineDemonstrator(Demonstrator):
         self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
     ) -> EpisodeSpec:
         self.env: PlanarSineEnv = env.unwrapped
-        q = observation["agent_pos"].astype(np.float64)
-        self.posture = q
-        self.x = float(self.env.wave.nearest_x(kinematics.end_effector(q, self.env.link_length)))
         self.direction = float(rng.choice([-1.0, 1.0]))
         self.speed = float(rng.uniform(*self.speed_range))
         self.phase = float(rng.uniform(0, 2 * np.pi))
@@ -127,14 +136,15 @@ class SineDemonstrator(Demonstrator):
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         env, wave = self.env, self.env.wave
         q = observation["agent_pos"].astype(np.float64)
+        end_effector = kinematics.end_effector(q, env.link_length)
+        x = float(wave.nearest_x(end_effector))
         speed = self.speed * (
             1 + self.speed_variation * np.sin(2 * np.pi * self.t / self.period + self.phase)
         )
-        dx = speed * env.dt / np.sqrt(1 + wave.slope(self.x) ** 2)
-        if not wave.x_min <= self.x + self.direction * dx <= wave.x_max:
+        dx = speed * env.dt / np.sqrt(1 + wave.slope(x) ** 2)
+        if not wave.x_min <= x + self.direction * dx <= wave.x_max:
             self.direction = -self.direction
-        self.x += self.direction * dx
         self.t += env.dt
-        ee_velocity = (wave.point(self.x) - kinematics.end_effector(q, env.link_length)) / env.dt
-        velocity = kinematics.redundancy_resolved_velocity(q, ee_velocity, self.posture, env.link_length)
+        ee_velocity = (wave.point(x + self.direction * dx) - end_effector) / env.dt
+        velocity = kinematics.damped_least_squares(kinematics.jacobian(q, env.link_length), ee_velocity, 0.05)
         return np.clip(velocity, -env.max_joint_velocity, env.max_joint_velocity).astype(np.float32)

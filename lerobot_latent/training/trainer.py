@@ -1,0 +1,139 @@
+"""Training the latent_action policy on in-memory tensors, with the same loss as under lerobot-train.
+
+LeRobot's DataLoader delivers about 20 batches/s of small vectors here; the paper trains tiny MLPs for
+~15k steps, so this path loads the dataset once, normalizes it with the policy's own preprocessor and
+samples minibatches by indexing tensors.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.datasets.utils import dataset_to_policy_features
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
+from lerobot.utils.constants import ACTION
+from torch import Tensor
+from tqdm import tqdm
+
+from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+from lerobot_latent.training.data import episode_indices, load_columns, split_by_episode
+from lerobot_latent.training.pca import fit_pca
+
+
+@dataclass
+class TrainResult:
+    """A trained policy, its processors and the metrics of `train_metrics.json`."""
+
+    policy: LatentActionPolicy
+    preprocessor: PolicyProcessorPipeline
+    postprocessor: PolicyProcessorPipeline
+    metrics: dict = field(default_factory=dict)
+
+
+def check_checkpoint_features(config: LatentActionConfig, dataset: LeRobotDataset) -> None:
+    """Refuse to continue a checkpoint whose feature shapes differ from the dataset's."""
+    dataset_features = dataset_to_policy_features(dataset.meta.features)
+    saved = {**(config.input_features or {}), **(config.output_features or {})}
+    for key in [*config.condition_keys, ACTION]:
+        if key in saved and key in dataset_features and saved[key].shape != dataset_features[key].shape:
+            raise ValueError(
+                f"Checkpoint feature '{key}' has shape {tuple(saved[key].shape)}, but dataset "
+                f"'{dataset.repo_id}' has {tuple(dataset_features[key].shape)}. Train a new policy "
+                "(--policy.type=latent_action) for this dataset instead of --policy.path."
+            )
+
+
+def unnormalize_action(postprocessor: PolicyProcessorPipeline, action: Tensor) -> Tensor:
+    """Actions back in dataset units, with the postprocessor's unnormalizer only (no safety clipping)."""
+    unnormalize = PolicyProcessorPipeline(
+        steps=[postprocessor.steps[0]],
+        to_transition=policy_action_to_transition,
+        to_output=transition_to_policy_action,
+    )
+    return unnormalize(action)
+
+
+@torch.no_grad()
+def reconstruction_mse(
+    policy: LatentActionPolicy, normalized: dict[str, Tensor], raw_action: Tensor, postprocessor
+) -> float:
+    """Mean squared reconstruction error, in action units, of (normalized) state-action pairs."""
+    policy.eval()
+    reconstruction = unnormalize_action(postprocessor, policy.reconstruct(normalized))
+    return float(torch.mean((reconstruction - raw_action) ** 2))
+
+
+def fit(
+    policy: LatentActionPolicy, batch: dict[str, Tensor], steps: int, batch_size: int, progress: bool = True
+) -> None:
+    """Minimize the policy's loss with its optimizer and scheduler presets (Adam, lr 1e-2, cosine)."""
+    optimizer = policy.config.get_optimizer_preset().build(policy.get_optim_params())
+    scheduler = policy.config.get_scheduler_preset().build(optimizer, steps)
+    n = next(iter(batch.values())).shape[0]
+    policy.train()
+    bar = tqdm(range(steps), desc=f"train {policy.config.model}", unit="step", disable=not progress)
+    for step in bar:
+        index = torch.randint(n, (batch_size,))
+        loss, _ = policy.forward({key: value[index] for key, value in batch.items()})
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        scheduler.step()
+        if step % 500 == 0 or step == steps - 1:
+            bar.set_postfix(loss=f"{loss.item():.4f}")
+    policy.eval()
+
+
+def train_latent_policy(
+    policy_cfg: LatentActionConfig,
+    dataset: LeRobotDataset,
+    steps: int = 15_000,
+    batch_size: int = 256,
+    seed: int = 1000,
+    test_fraction: float = 0.1,
+    closed_form_pca: bool = True,
+    progress: bool = True,
+) -> TrainResult:
+    """Train on `dataset` held in memory; report train and test MSE in action units.
+
+    The test split holds out whole episodes. `pca` is fitted by SVD when `closed_form_pca` (then `steps`
+    is 0 in the metrics), otherwise trained by gradient descent like the other models.
+    """
+    if policy_cfg.pretrained_path:
+        check_checkpoint_features(policy_cfg, dataset)
+    torch.manual_seed(seed)
+    policy: LatentActionPolicy = make_policy(policy_cfg, ds_meta=dataset.meta)
+    policy.to("cpu")
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=dataset.meta.stats)
+
+    keys = [*policy.config.condition_keys, ACTION]
+    raw = load_columns(dataset, list(dict.fromkeys(keys)))
+    normalized = preprocessor(dict(raw))
+    normalized = {key: normalized[key] for key in raw}
+    train_index, test_index = split_by_episode(episode_indices(dataset), test_fraction, seed)
+    train = {key: value[train_index] for key, value in normalized.items()}
+    test = {key: value[test_index] for key, value in normalized.items()}
+
+    start = time.perf_counter()
+    if policy.config.model == "pca" and closed_form_pca:
+        fit_pca(policy, train[ACTION])
+        steps = 0
+    else:
+        fit(policy, train, steps, batch_size, progress)
+    train_time = time.perf_counter() - start
+
+    metrics = {
+        "model": policy.config.model,
+        "test_mse": reconstruction_mse(policy, test, raw[ACTION][test_index], postprocessor),
+        "train_mse": reconstruction_mse(policy, train, raw[ACTION][train_index], postprocessor),
+        "steps": steps,
+        "train_time_s": train_time,
+        "n_train": len(train_index),
+        "n_test": len(test_index),
+    }
+    return TrainResult(policy, preprocessor, postprocessor, metrics)
