@@ -1,0 +1,32 @@
+"""Assistive robosuite tasks after Losey et al. (ICRA 2020): feeding and pouring with a Panda.
+
+Importing this package registers every task with robosuite (`robosuite.make("Feed")`) and with
+gymnasium (`gymnasium.make("robosuite_tasks/Feed-v0")`), and the `--env.type=robosuite_*` configs with
+LeRobot. Without a display it defaults to headless rendering (`MUJOCO_GL=egl`, `PYNPUT_BACKEND=dummy`).
+"""
+
+import os
+
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYNPUT_BACKEND", "dummy")
+
+import gymnasium as gym  # noqa: E402
+
+from robosuite_tasks.configs import GYM_IDS, RobosuiteFeedConfig, RobosuiteTaskConfig  # noqa: E402
+from robosuite_tasks.feed import Feed  # noqa: E402
+from robosuite_tasks.gym_env import AssistiveTaskEnv, available_tasks  # noqa: E402
+
+for _task, _gym_id in GYM_IDS.items():
+    if _gym_id not in gym.registry:
+        gym.register(
+            id=_gym_id, entry_point="robosuite_tasks.gym_env:AssistiveTaskEnv", kwargs={"task": _task}
+        )
+
+__all__ = [
+    "AssistiveTaskEnv",
+    "Feed",
+    "RobosuiteFeedConfig",
+    "RobosuiteTaskConfig",
+    "available_tasks",
+]

@@ -1,0 +1,108 @@
+"""LeRobot `EnvConfig`s of the robosuite tasks (`--env.type=robosuite_feed|robosuite_pour`).
+
+This module does not import robosuite, so registering the configs is cheap; the env and demonstrator
+modules are imported only when an env is made.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+
+#: robosuite task name -> gymnasium id registered by `import robosuite_tasks`.
+GYM_IDS = {"Feed": "robosuite_tasks/Feed-v0", "Pour": "robosuite_tasks/Pour-v0"}
+
+#: Arm joint positions plus the gripper opening; arm joint velocities plus the gripper button.
+STATE_DIM = ACTION_DIM = 8
+
+
+@dataclass
+class RobosuiteTaskConfig(LatentTaskConfig):
+    """Common fields of the robosuite tasks (a Panda under joint-velocity control).
+
+    Args:
+        max_joint_velocity: Bound of the arm's joint-velocity actions, rad/s.
+        camera_name: Camera observed as `pixels` (e.g. "agentview"); `None` for state only.
+        image_size: Height and width of the camera images.
+    """
+
+    fps: int = 20
+    max_joint_velocity: float = 1.0
+    camera_name: str | None = None
+    image_size: int = 128
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(
+        default_factory=lambda: {"agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE, ACTION: ACTION}
+    )
+
+    #: Size of the task's `environment_state`.
+    environment_state_dim = 0
+
+    def __post_init__(self):
+        self.features = {
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(self.environment_state_dim,)),
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,)),
+        }
+        if self.camera_name is not None:
+            key = f"pixels/{self.camera_name}"
+            self.features[key] = PolicyFeature(
+                type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)
+            )
+            self.features_map = {**self.features_map, key: f"{OBS_IMAGES}.{self.camera_name}"}
+
+    @property
+    def robot_type(self) -> str:
+        return "panda"
+
+    @property
+    def package_name(self) -> str:
+        return "robosuite_tasks"
+
+    @property
+    def gym_id(self) -> str:
+        return f"robosuite_tasks/{self.task}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "episode_length": self.episode_length,
+            "control_freq": self.fps,
+            "max_joint_velocity": self.max_joint_velocity,
+            "camera_name": self.camera_name,
+            "image_size": self.image_size,
+        }
+
+
+@EnvConfig.register_subclass("robosuite_feed")
+@dataclass
+class RobosuiteFeedConfig(RobosuiteTaskConfig):
+    """Feed (the paper's study 1, HARMONIC-style eating): bring the held fork above one of three morsels.
+
+    The defaults record 80 episodes of 5 s at 20 Hz: 400 s of demonstration (the paper used < 7 min).
+
+    Args:
+        success_radius: Horizontal tolerance of "directly above the morsel", m.
+        hold_steps: Steps the fork must stay above the morsel to succeed.
+    """
+
+    task: str = "Feed-v0"
+    episode_length: int = 100
+    num_episodes: int = 80
+    success_radius: float = 0.015
+    hold_steps: int = 5
+    environment_state_dim = 12
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "success_radius": self.success_radius, "hold_steps": self.hold_steps}
+
+    def make_demonstrator(self) -> Demonstrator:
+        from robosuite_tasks.demonstrators import FeedDemonstrator
+
+        return FeedDemonstrator()

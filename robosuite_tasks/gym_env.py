@@ -1,0 +1,160 @@
+"""Gymnasium view of an assistive robosuite task, with LeRobot's observation keys."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import robosuite
+from robosuite import macros
+
+from robosuite_tasks.assistive_env import AssistiveEnv
+
+
+def available_tasks() -> list[str]:
+    """Names of the assistive tasks registered with robosuite."""
+    from robosuite.environments.base import REGISTERED_ENVS
+
+    return sorted(name for name, cls in REGISTERED_ENVS.items() if issubclass(cls, AssistiveEnv))
+
+
+class AssistiveTaskEnv(gym.Env):
+    """An `AssistiveEnv` as a gymnasium env, as LeRobot's `lerobot-eval` and our recorder expect it.
+
+    Observation (a dict):
+        - `agent_pos`: the 7 arm joint positions (rad) and the gripper opening (m), float32, shape (8,).
+        - `environment_state`: the task's object and goal context (`AssistiveEnv.task_state`), float32.
+        - `pixels`: only with `camera_name`: `{camera_name: uint8 image (H, W, 3)}`.
+
+    The hidden goal is never observed: `info["goal"]` (named by `goal_names`) and `info["task"]` carry it
+    for recorders and simulated operators. `info["is_success"]` is set on every step, and episodes are
+    truncated after `episode_length` steps (also exposed as `_max_episode_steps`).
+
+    Action: float32 shape (8,): the 7 arm joint velocities (rad/s, within ±`max_joint_velocity`) and the
+    gripper button (+1 closed, -1 open). Actions of the wrong shape, or with non-finite entries, raise
+    `ValueError` before the simulation is touched.
+
+    Args:
+        task: robosuite name of the task (see `available_tasks()`).
+        episode_length: Steps per episode.
+        control_freq: Control rate, Hz.
+        camera_name: Camera rendered into `pixels` (e.g. "agentview"); `None` for no image.
+        image_size: Height and width of `pixels` and of `render()` frames.
+        render_mode: `None` or "rgb_array" (`render()` returns the agentview camera).
+        seed: Seed of the first episode (later `reset(seed=...)` calls override it).
+        **task_kwargs: Task parameters forwarded to the robosuite environment.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        task: str,
+        episode_length: int = 100,
+        control_freq: int = 20,
+        camera_name: str | None = None,
+        image_size: int = 128,
+        render_mode: str | None = None,
+        seed: int | None = None,
+        **task_kwargs: Any,
+    ):
+        if task not in available_tasks():
+            raise ValueError(f"Unknown assistive task {task!r}. Available tasks: {available_tasks()}.")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}.")
+        if episode_length <= 0:
+            raise ValueError(f"episode_length must be positive, got {episode_length}.")
+        self.camera_name = camera_name
+        self.image_size = image_size
+        self.render_mode = render_mode
+        self.render_camera = camera_name or "agentview"
+        self._max_episode_steps = episode_length
+        self.metadata = {**self.metadata, "render_fps": control_freq}
+        self.task_env: AssistiveEnv = robosuite.make(
+            task,
+            control_freq=control_freq,
+            horizon=episode_length,
+            use_camera_obs=camera_name is not None,
+            has_offscreen_renderer=camera_name is not None or render_mode is not None,
+            camera_names=self.render_camera,
+            camera_heights=image_size,
+            camera_widths=image_size,
+            seed=seed,
+            **task_kwargs,
+        )
+        self.goal_names = self.task_env.goal_names
+        self._steps = 0
+        limit = self.task_env.max_joint_velocity
+        self.action_space = gym.spaces.Box(
+            low=np.array([-limit] * 7 + [-1.0], dtype=np.float32),
+            high=np.array([limit] * 7 + [1.0], dtype=np.float32),
+        )
+        spaces = {
+            "agent_pos": gym.spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float32),
+            "environment_state": gym.spaces.Box(
+                -np.inf, np.inf, shape=self.task_env.task_state().shape, dtype=np.float32
+            ),
+        }
+        if camera_name is not None:
+            image = gym.spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8)
+            spaces["pixels"] = gym.spaces.Dict({camera_name: image})
+        self.observation_space = gym.spaces.Dict(spaces)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self.task_env.rng = np.random.default_rng(seed)
+        self._steps = 0
+        observation = self._observation(self.task_env.reset())
+        return observation, self._info()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        action = self._validated_action(action)
+        raw, reward, _, _ = self.task_env.step(action)
+        self._steps += 1
+        truncated = self._steps >= self._max_episode_steps
+        return self._observation(raw), float(reward), False, truncated, self._info()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        image = self.task_env.sim.render(
+            camera_name=self.render_camera, height=self.image_size, width=self.image_size
+        )
+        return np.ascontiguousarray(image[::-1])
+
+    def close(self) -> None:
+        self.task_env.close()
+
+    # --- helpers ----------------------------------------------------------------------------------
+    def _validated_action(self, action: Any) -> np.ndarray:
+        array = np.asarray(action, dtype=np.float64)
+        if array.shape != self.action_space.shape:
+            raise ValueError(
+                f"Action must have shape {self.action_space.shape} (7 arm joint velocities in rad/s, then "
+                f"the gripper command), got shape {array.shape}."
+            )
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"Action must be finite, got {array}; the simulation was not stepped.")
+        return array
+
+    def _observation(self, raw: dict[str, np.ndarray]) -> dict[str, Any]:
+        agent_pos = np.append(self.task_env.arm_qpos(), self.task_env.gripper_opening()).astype(np.float32)
+        observation = {"agent_pos": agent_pos, "environment_state": raw["task_state"].astype(np.float32)}
+        if self.camera_name is not None:
+            image = raw[f"{self.camera_name}_image"]
+            if macros.IMAGE_CONVENTION == "opengl":  # robosuite's default: rows bottom-up
+                image = image[::-1]
+            observation["pixels"] = {self.camera_name: np.ascontiguousarray(image)}
+        return observation
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "is_success": bool(self.task_env._check_success()),
+            "goal": self.task_env.goal,
+            "task": self.task_env.task_description,
+            **self.task_env.task_metrics(),
+        }
