@@ -156,7 +156,8 @@ class LatentActionConfig(PreTrainedConfig):
             )
         if ACTION not in outputs:
             raise ValueError(
-                f"The latent_action policy reconstructs '{ACTION}', but the dataset has no '{ACTION}' feature."
+                f"The latent_action policy reconstructs '{ACTION}', "
+                f"but the dataset has no '{ACTION}' feature."
             )
         if self.latent_dim >= self.action_dim:
             raise ValueError(

@@ -161,7 +161,8 @@ class LatentActionPolicy(PreTrainedPolicy):
             latent = latent.unsqueeze(0)
         if latent.shape[-1] != self.config.latent_dim:
             raise ValueError(
-                f"'{key}' must have {self.config.latent_dim} entries per row, got shape {tuple(latent.shape)}."
+                f"'{key}' must have {self.config.latent_dim} entries per row, "
+                f"got shape {tuple(latent.shape)}."
             )
         state = self.condition(batch)
         bad = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1))

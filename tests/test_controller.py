@@ -1,0 +1,84 @@
+"""`LatentController`: the real-time decode path and its safety rules."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from lerobot_latent import LatentController
+from lerobot_latent.teleop.checkpoint import load_checkpoint
+
+Q = np.array([1.2, 0.5, -0.3, -0.4, -0.6])
+
+
+@pytest.fixture(scope="module")
+def checkpoint(cae_checkpoint):
+    return load_checkpoint(cae_checkpoint)
+
+
+@pytest.fixture(scope="module")
+def controller(checkpoint):
+    return LatentController.from_checkpoint(checkpoint)
+
+
+def test_matches_lerobot_pipeline(checkpoint, controller):
+    for z in ([0.7], [-1.0], [0.3]):
+        batch = checkpoint.preprocessor(
+            {"observation.state": torch.tensor(Q, dtype=torch.float32), "observation.latent": torch.tensor(z)}
+        )
+        expected = checkpoint.postprocessor(checkpoint.policy.select_action(batch))[0].numpy()
+        np.testing.assert_allclose(controller.step(np.array(z), Q), expected, atol=1e-5)
+
+
+def test_deadband_gives_zero(controller):
+    assert controller.deadband > 0
+    np.testing.assert_array_equal(controller.step(np.array([controller.deadband / 2]), Q), np.zeros(5))
+    assert np.any(controller.step(np.array([0.5]), Q) != 0)
+
+
+@pytest.mark.parametrize(
+    "z,q", [([np.nan], Q), ([np.inf], Q), ([0.5], np.r_[Q[:4], np.nan]), ([0.5], Q * np.inf)]
+)
+def test_non_finite_input_gives_zero(controller, z, q):
+    np.testing.assert_array_equal(controller.step(np.array(z), np.asarray(q)), np.zeros(5))
+
+
+def test_latent_is_clipped_to_its_range(controller):
+    np.testing.assert_array_equal(controller.step(np.array([40.0]), Q), controller.step(np.array([1.0]), Q))
+
+
+def test_output_respects_joint_velocity_limits(checkpoint):
+    safety = checkpoint.postprocessor.steps[1]
+    tight = LatentController.from_checkpoint(checkpoint)
+    tight.action_min, tight.action_max = np.full(5, -1e-3), np.full(5, 1e-3)
+    for z in np.linspace(-1, 1, 11):
+        command = tight.step(np.array([z]), Q)
+        assert np.all(np.abs(command) <= 1e-3)
+    assert len(safety.action_max) == 5
+
+
+@pytest.mark.parametrize("z,q,match", [(np.zeros(2), Q, "z must have shape"), (np.zeros(1), Q[:3], "q must")])
+def test_wrong_sizes_raise(controller, z, q, match):
+    with pytest.raises(ValueError, match=match):
+        controller.step(z, q)
+
+
+def test_axis_transform_flips_the_joystick(checkpoint, controller):
+    flipped = LatentController.from_checkpoint(checkpoint, axis_transform=-np.eye(1))
+    np.testing.assert_allclose(flipped.step(np.array([0.6]), Q), controller.step(np.array([-0.6]), Q))
+
+
+def test_from_pretrained_refuses_other_checkpoints(tmp_path):
+    with pytest.raises(ValueError, match="no config.json"):
+        LatentController.from_pretrained(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"type": "act"}))
+    with pytest.raises(ValueError, match="not a latent_action checkpoint"):
+        LatentController.from_pretrained(tmp_path)
+    with pytest.raises(FileNotFoundError):
+        LatentController.from_pretrained(tmp_path / "missing")
+
+
+def test_from_pretrained_loads_a_checkpoint_folder(cae_checkpoint):
+    controller = LatentController.from_pretrained(cae_checkpoint)
+    assert controller.step(np.array([0.5]), Q).shape == (5,)

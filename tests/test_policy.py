@@ -1,0 +1,142 @@
+"""The latent_action policy: registration, the five models, safety of select_action, save/load."""
+
+import pytest
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+
+STATE, ACTION, LATENT = "observation.state", "action", "observation.latent"
+
+
+def make_config(model: str = "cvae", **kwargs) -> LatentActionConfig:
+    return LatentActionConfig(
+        model=model,
+        input_features={STATE: PolicyFeature(type=FeatureType.STATE, shape=(5,))},
+        output_features={ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,))},
+        **kwargs,
+    )
+
+
+def make_stats():
+    vec = torch.ones(5)
+    return {
+        STATE: {"mean": torch.zeros(5), "std": vec, "min": -vec, "max": vec},
+        ACTION: {"mean": torch.zeros(5), "std": 0.5 * vec, "min": -0.3 * vec, "max": 0.3 * vec},
+    }
+
+
+def test_plugin_registers_with_lerobot_factories():
+    assert PreTrainedConfig.get_choice_class("latent_action") is LatentActionConfig
+    assert get_policy_class("latent_action") is LatentActionPolicy
+    pre, post = make_pre_post_processors(make_config(), dataset_stats=make_stats())
+    assert [step.__class__.__name__ for step in post.steps][1] == "LatentActionSafetyStep"
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_every_model_trains_and_decodes(model):
+    policy = LatentActionPolicy(make_config(model))
+    batch = {STATE: torch.randn(32, 5), ACTION: torch.randn(32, 5)}
+    loss, info = policy.forward(batch)
+    loss.backward()
+    assert torch.isfinite(loss) and ("kl" in info) == (model in ("vae", "cvae"))
+    assert policy.encode(batch).shape == (32, 1)
+    assert policy.reconstruct(batch).shape == (32, 5)
+    action = policy.select_action({STATE: torch.randn(4, 5), LATENT: torch.zeros(4, 1)})
+    assert action.shape == (4, 5)
+
+
+@pytest.mark.parametrize("model,conditional", [("ae", False), ("vae", False), ("cae", True), ("cvae", True)])
+def test_only_conditional_decoders_read_the_state(model, conditional):
+    policy = LatentActionPolicy(make_config(model)).eval()
+    z = torch.full((2, 1), 0.5)
+    action = policy.select_action({STATE: torch.randn(2, 5), LATENT: z})
+    assert torch.allclose(action[0], action[1]) != conditional
+
+
+def test_latent_input_is_declared_as_an_observation_feature():
+    config = make_config(latent_dim=2)
+    LatentActionPolicy(config)
+    assert config.input_features[LATENT].shape == (2,)
+
+
+def test_missing_latent_key_names_it():
+    policy = LatentActionPolicy(make_config())
+    with pytest.raises(KeyError, match="observation.latent"):
+        policy.select_action({STATE: torch.zeros(1, 5)})
+
+
+def test_wrong_latent_size_is_refused():
+    policy = LatentActionPolicy(make_config())
+    with pytest.raises(ValueError, match="entries per row"):
+        policy.select_action({STATE: torch.zeros(1, 5), LATENT: torch.zeros(1, 3)})
+
+
+def test_pipeline_zeroes_non_finite_inputs_clips_latents_and_actions():
+    config = make_config("cae")
+    policy = LatentActionPolicy(config).eval()
+    pre, post = make_pre_post_processors(config, dataset_stats=make_stats())
+    state = torch.randn(5, 5)
+    state[3, 2] = float("inf")
+    z = torch.tensor([[0.5], [float("nan")], [1.0], [0.2], [25.0]])
+    action = post(policy.select_action(pre({STATE: state, LATENT: z})))
+    assert torch.all(action[1] == 0) and torch.all(action[3] == 0)
+    assert torch.all(action.abs() <= 0.3 + 1e-6)  # the demonstrated action range
+    clipped = post(policy.select_action(pre({STATE: state[[2, 2]], LATENT: torch.tensor([[1.0], [25.0]])})))
+    assert torch.allclose(clipped[0], clipped[1])
+
+
+def test_configured_action_limits_override_the_dataset_range():
+    config = make_config("cae", action_min=[-0.01] * 5, action_max=[0.01] * 5)
+    policy = LatentActionPolicy(config).eval()
+    pre, post = make_pre_post_processors(config, dataset_stats=make_stats())
+    action = post(policy.select_action(pre({STATE: torch.randn(8, 5), LATENT: torch.ones(8, 1)})))
+    assert action.abs().max() <= 0.01 + 1e-7
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"model": "gan"}, "must be one of"),
+        ({"num_layers": 7}, "2, 3 or 4"),
+        ({"latent_dim": 5}, "smaller than the action dimension"),
+        ({"action_min": [0.0, 0.0]}, "needs 5 values"),
+    ],
+)
+def test_bad_configs_are_explained(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LatentActionPolicy(make_config(**kwargs))
+
+
+def test_dataset_without_state_or_action_is_refused():
+    config = LatentActionConfig(
+        input_features={"observation.environment_state": PolicyFeature(type=FeatureType.ENV, shape=(3,))},
+        output_features={ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,))},
+    )
+    with pytest.raises(ValueError, match="observation.state"):
+        LatentActionPolicy(config)
+    config = LatentActionConfig(
+        input_features={STATE: PolicyFeature(type=FeatureType.STATE, shape=(5,))}, output_features={}
+    )
+    with pytest.raises(ValueError, match="no 'action' feature"):
+        LatentActionPolicy(config)
+
+
+def test_save_and_load_roundtrip(tmp_path):
+    policy = LatentActionPolicy(make_config("cvae", latent_dim=2)).eval()
+    policy.save_pretrained(tmp_path)
+    assert {"config.json", "model.safetensors"} <= {p.name for p in tmp_path.iterdir()}
+    loaded = LatentActionPolicy.from_pretrained(tmp_path).eval()
+    batch = {STATE: torch.randn(3, 5), LATENT: torch.randn(3, 2)}
+    torch.testing.assert_close(policy.select_action(batch), loaded.select_action(batch))
+    assert loaded.config.model == "cvae" and loaded.config.latent_dim == 2
+
+
+def test_model_card_names_task_model_and_dataset():
+    policy = LatentActionPolicy(make_config("cvae", task="feed the user", repo_id="me/feed_cvae"))
+    card = policy.generate_model_card("me/feed_data", "latent_action", None, None)
+    text = str(card)
+    assert "cVAE" in text and "feed the user" in text and "me/feed_data" in text and "me/feed_cvae" in text

@@ -1,0 +1,181 @@
+"""`lerobot-latent-train`: the fast in-memory trainer."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.policies.factory import get_policy_class
+
+from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.training.data import split_by_episode
+from lerobot_latent.training.trainer import train_latent_policy
+from tests.conftest import record_sine
+
+TRAIN = [sys.executable, "-m", "lerobot_latent.training.train"]
+
+
+def run(args):
+    return subprocess.run([*TRAIN, *args], capture_output=True, text=True)
+
+
+def test_cli_writes_lerobot_layout_and_metrics(tmp_path, sine_dataset):
+    out = tmp_path / "run"
+    result = run(
+        [
+            "--dataset.repo_id=local/planar_sine",
+            f"--dataset.root={sine_dataset.root}",
+            "--policy.model=cvae",
+            "--steps=200",
+            "--batch_size=64",
+            f"--output_dir={out}",
+        ]
+    )
+    assert result.returncode == 0, result.stderr
+    files = {p.name for p in (out / "pretrained_model").iterdir()}
+    assert {
+        "config.json",
+        "model.safetensors",
+        "policy_preprocessor.json",
+        "policy_postprocessor.json",
+    } <= files
+    assert any(name.endswith("normalizer_processor.safetensors") for name in files)
+    metrics = json.loads((out / "train_metrics.json").read_text())
+    assert set(metrics) == {"model", "test_mse", "train_mse", "steps", "train_time_s", "n_train", "n_test"}
+    assert metrics["model"] == "cvae" and metrics["steps"] == 200
+    assert metrics["n_train"] + metrics["n_test"] == sine_dataset.num_frames
+    policy = get_policy_class("latent_action").from_pretrained(out / "pretrained_model")
+    assert policy.config.model == "cvae"
+
+
+def test_test_split_holds_out_whole_episodes():
+    episodes = np.repeat(np.arange(10), 5)
+    train, test = split_by_episode(episodes, 0.2, seed=0)
+    assert set(episodes[train]).isdisjoint(episodes[test])
+    assert len(set(episodes[test])) == 2 and len(train) + len(test) == 50
+
+
+def test_closed_form_pca_is_the_optimal_linear_reconstruction(sine_dataset):
+    result = train_latent_policy(LatentActionConfig(model="pca"), sine_dataset, progress=False)
+    actions = np.stack(sine_dataset.hf_dataset.with_format("numpy")["action"]).astype(np.float64)
+    # PCA is fitted on normalized train actions; gradient descent on the same linear AE can't do better.
+    gd = train_latent_policy(
+        LatentActionConfig(model="pca"), sine_dataset, steps=1500, closed_form_pca=False, progress=False
+    )
+    assert result.metrics["steps"] == 0
+    assert result.metrics["train_mse"] <= gd.metrics["train_mse"] * 1.01
+    assert result.metrics["train_mse"] < np.var(actions, axis=0).sum() / actions.shape[1]
+
+
+def test_state_conditioning_beats_pca_on_sine(sine_dataset):
+    """A smoke check of the paper's H1 on a small dataset and a short budget."""
+    torch.manual_seed(0)
+    pca = train_latent_policy(LatentActionConfig(model="pca"), sine_dataset, progress=False)
+    cae = train_latent_policy(LatentActionConfig(model="cae"), sine_dataset, steps=1500, progress=False)
+    assert cae.metrics["test_mse"] < 0.3 * pca.metrics["test_mse"]
+
+
+def test_missing_dataset_root_says_how_to_record(tmp_path):
+    result = run(["--dataset.repo_id=local/none", f"--dataset.root={tmp_path / 'none'}", "--steps=1"])
+    assert result.returncode != 0 and "lerobot-latent-record" in result.stderr
+
+
+def test_existing_output_dir_is_not_overwritten(tmp_path, sine_dataset):
+    result = run(
+        [
+            "--dataset.repo_id=local/planar_sine",
+            f"--dataset.root={sine_dataset.root}",
+            f"--output_dir={tmp_path}",
+        ]
+    )
+    assert result.returncode != 0 and "already exists" in result.stderr
+
+
+def test_dataset_without_action_is_refused(tmp_path):
+    root = tmp_path / "no_action"
+    ds = LeRobotDataset.create(
+        "local/no_action",
+        fps=10,
+        root=root,
+        use_videos=False,
+        features={"observation.state": {"dtype": "float32", "shape": (5,), "names": None}},
+    )
+    for _ in range(3):
+        ds.add_frame({"observation.state": np.zeros(5, dtype=np.float32), "task": "idle"})
+    ds.save_episode()
+    ds.finalize()
+    result = run(["--dataset.repo_id=local/no_action", f"--dataset.root={root}", "--steps=1"])
+    assert result.returncode != 0 and "no 'action' feature" in result.stderr
+
+
+def test_checkpoint_with_other_feature_shapes_is_refused(tmp_path, cae_checkpoint):
+    from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig  # noqa: F401
+
+    other = tmp_path / "other"
+    ds = LeRobotDataset.create(
+        "local/other",
+        fps=10,
+        root=other,
+        use_videos=False,
+        features={
+            "observation.state": {"dtype": "float32", "shape": (7,), "names": None},
+            "action": {"dtype": "float32", "shape": (7,), "names": None},
+        },
+    )
+    for episode in range(2):
+        for _ in range(3):
+            ds.add_frame(
+                {
+                    "observation.state": np.zeros(7, np.float32),
+                    "action": np.zeros(7, np.float32),
+                    "task": f"e{episode}",
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    result = run(
+        [
+            "--dataset.repo_id=local/other",
+            f"--dataset.root={other}",
+            f"--policy.path={cae_checkpoint}",
+            f"--output_dir={tmp_path / 'out'}",
+            "--steps=1",
+        ]
+    )
+    assert result.returncode != 0 and "has shape (5,)" in result.stderr and "(7,)" in result.stderr
+
+
+def test_policy_path_that_is_not_latent_action_is_refused(tmp_path, sine_dataset):
+    (tmp_path / "config.json").write_text(json.dumps({"type": "act"}))
+    result = run(
+        [
+            "--dataset.repo_id=local/planar_sine",
+            f"--dataset.root={sine_dataset.root}",
+            f"--policy.path={tmp_path}",
+            f"--output_dir={tmp_path / 'out'}",
+        ]
+    )
+    assert result.returncode != 0 and "not a latent_action checkpoint" in result.stderr
+
+
+def test_continuing_from_a_checkpoint(tmp_path, sine_dataset, cae_checkpoint):
+    result = run(
+        [
+            "--dataset.repo_id=local/planar_sine",
+            f"--dataset.root={sine_dataset.root}",
+            f"--policy.path={cae_checkpoint}",
+            f"--output_dir={tmp_path / 'out'}",
+            "--steps=20",
+        ]
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "out" / "train_metrics.json").read_text())["model"] == "cae"
+
+
+def test_recording_with_few_episodes_cannot_split(tmp_path):
+    ds = record_sine(tmp_path / "one", num_episodes=1)
+    with pytest.raises(ValueError, match="at least 2 episodes"):
+        train_latent_policy(LatentActionConfig(model="ae"), ds, steps=1, progress=False)
