@@ -76,3 +76,90 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
         from lerobot_latent.tasks.planar.sine import SineDemonstrator
 
         return SineDemonstrator(speed_range=(self.speed_min, self.speed_max))
+
+
+@EnvConfig.register_subclass("planar_rotate")
+@dataclass
+class PlanarRotateEnvConfig(PlanarTaskConfig):
+    """Rotate: two 5-joint arms hold a box and rotate it about a fixed point (1-DoF latent).
+
+    Args:
+        posture_spread: Spread (rad) of the redundant postures that episodes start from.
+        speed_min: Slowest mean angular speed of the box (rad/s).
+        speed_max: Fastest mean angular speed of the box (rad/s).
+    """
+
+    task: str = "PlanarRotate-v0"
+    posture_spread: float = 0.1
+    speed_min: float = 0.1
+    speed_max: float = 0.3
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(10))
+
+    @property
+    def robot_type(self) -> str:
+        return "planar_arm_pair"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
+
+    def make_demonstrator(self) -> Demonstrator:
+        from lerobot_latent.tasks.planar.rotate import RotateDemonstrator
+
+        return RotateDemonstrator(speed_range=(self.speed_min, self.speed_max))
+
+
+@EnvConfig.register_subclass("planar_circle")
+@dataclass
+class PlanarCircleEnvConfig(PlanarTaskConfig):
+    """Circle: a 5-joint arm moves its end effector along and between concentric circles (2-DoF latent).
+
+    Args:
+        posture_spread: Spread (rad) of the redundant postures that episodes start from.
+        speed_min: Slowest mean end-effector speed (units/s).
+        speed_max: Fastest mean end-effector speed (units/s).
+    """
+
+    task: str = "PlanarCircle-v0"
+    posture_spread: float = 0.1
+    speed_min: float = 0.2
+    speed_max: float = 0.5
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
+
+    def make_demonstrator(self) -> Demonstrator:
+        from lerobot_latent.tasks.planar.circle import CircleDemonstrator
+
+        return CircleDemonstrator(speed_range=(self.speed_min, self.speed_max))
+
+
+@EnvConfig.register_subclass("planar_reach")
+@dataclass
+class PlanarReachEnvConfig(PlanarTaskConfig):
+    """Reach: a 5-joint arm reaches from a start posture to a goal in a region (1-DoF latent).
+
+    125 episodes of 80 steps make the paper's 10,000 state-action pairs.
+
+    Args:
+        posture_spread: Spread (rad) of the start posture.
+        speed: Cruise speed of the end effector (units/s).
+    """
+
+    task: str = "PlanarReach-v0"
+    episode_length: int = 80
+    num_episodes: int = 125
+    posture_spread: float = 0.05
+    speed: float = 0.6
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
+
+    def make_demonstrator(self) -> Demonstrator:
+        from lerobot_latent.tasks.planar.reach import ReachDemonstrator
+
+        return ReachDemonstrator(speed=self.speed)
