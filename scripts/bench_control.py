@@ -1,0 +1,105 @@
+"""Benchmark the real-time decode path on one CPU thread.
+
+Prints p50/p99 latency of `LatentController.step` next to, from the same run, an eager-torch loop like
+the original authors' (tensor from NumPy, cat, decoder, back to NumPy) and LeRobot's
+preprocessor → `select_action` → postprocessor pipeline. Target: p50 ≤ 15 µs and p99 ≤ 40 µs.
+
+    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000]
+"""
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.factory import make_pre_post_processors
+
+from lerobot_latent import LatentController
+from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+from lerobot_latent.teleop.checkpoint import load_checkpoint
+
+
+def paper_size_checkpoint(directory: str) -> str:
+    """A cVAE with the paper's decoder size (3 linear layers of width 30) for a 5-joint arm."""
+    config = LatentActionConfig(
+        model="cvae",
+        input_features={"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(5,))},
+        output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(5,))},
+    )
+    policy = LatentActionPolicy(config)
+    ones = torch.ones(5)
+    stats = {
+        "observation.state": {"mean": 0.1 * ones, "std": ones},
+        "action": {"mean": 0.0 * ones, "std": 0.2 * ones, "min": -ones, "max": ones},
+    }
+    pre, post = make_pre_post_processors(config, dataset_stats=stats)
+    for item in (policy, pre, post):
+        item.save_pretrained(directory)
+    return directory
+
+
+def latencies_us(fn: Callable[[], object], calls: int) -> np.ndarray:
+    for _ in range(min(1000, calls)):
+        fn()
+    out = np.empty(calls)
+    clock = time.perf_counter_ns
+    for i in range(calls):
+        start = clock()
+        fn()
+        out[i] = clock() - start
+    return out / 1000.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--checkpoint", help="latent_action pretrained_model folder (default: paper-size cVAE)"
+    )
+    parser.add_argument("--calls", type=int, default=20_000)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        checkpoint = load_checkpoint(args.checkpoint or paper_size_checkpoint(tmp))
+    controller = LatentController.from_checkpoint(checkpoint)
+    policy, config = checkpoint.policy, checkpoint.policy.config
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=config.condition_dim)
+    z = np.full(config.latent_dim, 0.5)
+
+    decoder = policy.model.decoder
+
+    def eager_torch() -> np.ndarray:
+        with torch.no_grad():
+            x = torch.cat((torch.FloatTensor(z), torch.FloatTensor(q)), 0)
+            return decoder(x).numpy()
+
+    def lerobot_pipeline() -> torch.Tensor:
+        batch = checkpoint.preprocessor(
+            {
+                "observation.state": torch.from_numpy(q).float(),
+                "observation.latent": torch.from_numpy(z).float(),
+            }
+        )
+        return checkpoint.postprocessor(policy.select_action(batch))
+
+    rows = [
+        ("LatentController.step (ours)", latencies_us(lambda: controller.step(z, q), args.calls)),
+        ("eager torch decoder loop (baseline)", latencies_us(eager_torch, args.calls)),
+        ("LeRobot pre → select_action → post", latencies_us(lerobot_pipeline, max(args.calls // 10, 100))),
+    ]
+    print(
+        f"decoder: {config.model}, {config.num_layers} linear layers of width {config.hidden_dim}, 1 thread"
+    )
+    print(f"{'path':40s} {'p50 µs':>9s} {'p99 µs':>9s}")
+    for name, values in rows:
+        print(f"{name:40s} {np.percentile(values, 50):9.1f} {np.percentile(values, 99):9.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""Benchmark the fast trainer against `lerobot-train` on the 10k-pair Sine dataset.
+
+1. Trains a cVAE with `lerobot-latent-train`'s defaults and reports wall time and test MSE, next to a
+   run twice as long (the converged reference).
+2. Measures steps/s of the fast trainer and of `lerobot-train` at the same batch size, in the same run
+   (lerobot-train is timed at two step counts, so its start-up cost cancels out).
+
+    python scripts/bench_train.py [--dataset_root=DIR] [--batch_size=64]
+"""
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
+from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
+from lerobot_latent.training.trainer import train_latent_policy
+
+REPO_ID = "local/planar_sine"
+
+
+def lerobot_train_seconds(root: Path, steps: int, batch_size: int, out: Path) -> float:
+    start = time.perf_counter()
+    subprocess.run(
+        [
+            str(Path(sys.executable).parent / "lerobot-train"),
+            "--policy.type=latent_action",
+            "--policy.model=cvae",
+            f"--dataset.repo_id={REPO_ID}",
+            f"--dataset.root={root}",
+            "--policy.device=cpu",
+            f"--steps={steps}",
+            f"--batch_size={batch_size}",
+            f"--save_freq={steps}",
+            f"--output_dir={out}",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--dataset_root", type=Path, help="a recorded planar_sine dataset (default: record one)"
+    )
+    parser.add_argument("--batch_size", type=int, default=64, help="batch size of the steps/s comparison")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_train_"))
+    root = args.dataset_root
+    if root is None:
+        root = tmp / "planar_sine"
+        record_dataset(
+            RecordConfig(env=PlanarSineEnvConfig(), dataset=DatasetRecordConfig(REPO_ID, str(root)))
+        )
+    dataset = LeRobotDataset(REPO_ID, root=root)
+    print(f"dataset: {dataset.num_frames} state-action pairs, {dataset.num_episodes} episodes")
+
+    default = train_latent_policy(LatentActionConfig(model="cvae"), dataset, progress=False).metrics
+    reference = train_latent_policy(LatentActionConfig(model="cvae"), dataset, steps=30_000, progress=False)
+    pca = train_latent_policy(LatentActionConfig(model="pca"), dataset, progress=False).metrics
+    print(
+        f"fast trainer, cVAE, {default['steps']} steps (batch 256): {default['train_time_s']:.1f} s, "
+        f"test MSE {default['test_mse']:.3e} ({default['test_mse'] / pca['test_mse']:.2%} of PCA)"
+    )
+    ref = reference.metrics
+    print(
+        f"converged reference, {ref['steps']} steps: {ref['train_time_s']:.1f} s, test MSE "
+        f"{ref['test_mse']:.3e} ({ref['test_mse'] / pca['test_mse']:.2%} of PCA); default run is within "
+        f"{default['test_mse'] / ref['test_mse'] - 1:+.1%} of it"
+    )
+
+    fast_steps = 3000
+    fast = train_latent_policy(
+        LatentActionConfig(model="cvae"),
+        dataset,
+        steps=fast_steps,
+        batch_size=args.batch_size,
+        progress=False,
+    ).metrics
+    fast_rate = fast_steps / fast["train_time_s"]
+    short, long = 100, 400
+    t_short = lerobot_train_seconds(root, short, args.batch_size, tmp / "lt_short")
+    t_long = lerobot_train_seconds(root, long, args.batch_size, tmp / "lt_long")
+    lerobot_rate = (long - short) / (t_long - t_short)
+    print(f"steps/s at batch size {args.batch_size}:")
+    print(f"  lerobot-latent-train  {fast_rate:8.0f}")
+    print(f"  lerobot-train         {lerobot_rate:8.0f}   (speed-up {fast_rate / lerobot_rate:.1f}x)")
+
+
+if __name__ == "__main__":
+    main()
