@@ -13,9 +13,15 @@ if not os.environ.get("DISPLAY"):
 
 import gymnasium as gym  # noqa: E402
 
-from robosuite_tasks.configs import GYM_IDS, RobosuiteFeedConfig, RobosuiteTaskConfig  # noqa: E402
+from robosuite_tasks.configs import (  # noqa: E402
+    GYM_IDS,
+    RobosuiteFeedConfig,
+    RobosuitePourConfig,
+    RobosuiteTaskConfig,
+)
 from robosuite_tasks.feed import Feed  # noqa: E402
 from robosuite_tasks.gym_env import AssistiveTaskEnv, available_tasks  # noqa: E402
+from robosuite_tasks.pour import Pour  # noqa: E402
 
 for _task, _gym_id in GYM_IDS.items():
     if _gym_id not in gym.registry:
@@ -26,7 +32,9 @@ for _task, _gym_id in GYM_IDS.items():
 __all__ = [
     "AssistiveTaskEnv",
     "Feed",
+    "Pour",
     "RobosuiteFeedConfig",
+    "RobosuitePourConfig",
     "RobosuiteTaskConfig",
     "available_tasks",
 ]

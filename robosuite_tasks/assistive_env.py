@@ -200,6 +200,7 @@ class AssistiveEnv(ManipulationEnv):
         self.arm_qpos_indexes = np.array(robot._ref_joint_pos_indexes)
         self.arm_qvel_indexes = np.array(robot._ref_joint_vel_indexes)
         self.finger_qpos_indexes = np.array(robot._ref_gripper_joint_pos_indexes["right"])
+        self.grip_site = robot.gripper["right"].important_sites["grip_site"]
 
     def _reset_internal(self) -> None:
         """Robot at home, fingers closed on the tool, then the task's randomization."""

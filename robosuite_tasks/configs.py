@@ -106,3 +106,39 @@ class RobosuiteFeedConfig(RobosuiteTaskConfig):
         from robosuite_tasks.demonstrators import FeedDemonstrator
 
         return FeedDemonstrator()
+
+
+@EnvConfig.register_subclass("robosuite_pour")
+@dataclass
+class RobosuitePourConfig(RobosuiteTaskConfig):
+    """Pour (the paper's cooking study): pour a requested fraction of a cup of balls into a bowl.
+
+    The defaults record 50 episodes of 8 s at 20 Hz: 400 s of demonstration (the paper used < 7 min).
+
+    Args:
+        num_balls: Balls in the cup (the liquid proxy), at least 20.
+        pour_tolerance: Largest accepted |poured - requested| fraction.
+        spill_tolerance: Largest accepted spilled fraction.
+    """
+
+    task: str = "Pour-v0"
+    episode_length: int = 160
+    num_episodes: int = 50
+    num_balls: int = 21
+    pour_tolerance: float = 0.1
+    spill_tolerance: float = 0.1
+    environment_state_dim = 8
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            **super().gym_kwargs,
+            "num_balls": self.num_balls,
+            "pour_tolerance": self.pour_tolerance,
+            "spill_tolerance": self.spill_tolerance,
+        }
+
+    def make_demonstrator(self) -> Demonstrator:
+        from robosuite_tasks.demonstrators import PourDemonstrator
+
+        return PourDemonstrator()

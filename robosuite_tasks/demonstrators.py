@@ -11,11 +11,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from robosuite_tasks.assistive_env import GRIPPER_CLOSED, AssistiveEnv
 from robosuite_tasks.control import PoseTracker, Reach
 from robosuite_tasks.feed import Feed
+from robosuite_tasks.pour import BOWL_HEIGHT, Pour
 
 
 def _task_env(env: gym.Env, expected: type[AssistiveEnv]) -> AssistiveEnv:
@@ -81,3 +83,110 @@ class FeedDemonstrator(Demonstrator):
         self.t += self.dt
         q_dot = self.tracker.joint_velocity(self.env, position, self.rotation, velocity)
         return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)
+
+
+def _wrist_pivot(env: AssistiveEnv, lip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Anchor and axis of the wrist's pitch joint (joint 6), the axis oriented so that a positive turn
+    lowers `lip`."""
+    joint_id = env.sim.model.joint_name2id(env.robots[0].robot_joints[5])
+    anchor, axis = np.array(env.sim.data.xanchor[joint_id]), np.array(env.sim.data.xaxis[joint_id])
+    if np.cross(axis, lip - anchor)[2] > 0:
+        axis = -axis
+    return anchor, axis
+
+
+class PourDemonstrator(Demonstrator):
+    """Carries the cup level until it is above the bowl, turns the wrist to tilt it until the requested
+    share of the balls has left, then straightens it and holds still.
+
+    The carry is a randomly bent, warped minimum-jerk reach of the hand (see `FeedDemonstrator`) to a
+    random pouring point: one where the cup's lip is above the bowl once tilted by `nominal_tilt`. The
+    tilt turns the hand about the wrist's pitch axis, which the arm does with its wrist joint alone; the
+    tilt and straightening speeds are random too.
+    Tilting stops `lead` balls before the requested count, because balls keep leaving while the cup
+    straightens.
+
+    Args:
+        carry_range: Range of the carry duration, s.
+        pour_height_range: Range of the lip's height above the bowl's rim while pouring, m.
+        tilt_speed_range: Range of the tilting speed, rad/s.
+        straighten_speed_range: Range of the straightening speed, rad/s.
+        nominal_tilt: Tilt at which the lip is planned to be above the bowl's center, rad.
+        max_tilt: Largest tilt, rad.
+        lead: Balls still to leave when the straightening starts.
+    """
+
+    goal_names = Pour.goal_names
+
+    def __init__(
+        self,
+        carry_range: tuple[float, float] = (1.8, 2.6),
+        pour_height_range: tuple[float, float] = (0.06, 0.09),
+        tilt_speed_range: tuple[float, float] = (0.5, 0.8),
+        straighten_speed_range: tuple[float, float] = (1.0, 1.5),
+        nominal_tilt: float = 1.0,
+        max_tilt: float = 1.4,
+        lead: float = 1.0,
+    ):
+        self.carry_range = carry_range
+        self.pour_height_range = pour_height_range
+        self.tilt_speed_range = tilt_speed_range
+        self.straighten_speed_range = straighten_speed_range
+        self.nominal_tilt = nominal_tilt
+        self.max_tilt = max_tilt
+        self.lead = lead
+
+    def reset(
+        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
+    ) -> EpisodeSpec:
+        self.env = _task_env(env, Pour)
+        self.tracker = PoseTracker(self.env.grip_site, self.env.home_qpos, self.env.max_joint_velocity)
+        start, self.level = self.env.site_pose(self.env.grip_site)
+        lip = self.env.site_pose(self.env.lip_site)[0]
+        anchor, axis = _wrist_pivot(self.env, lip)
+        # Where the lip ends up, relative to the hand, after turning the wrist by the nominal tilt.
+        lip_offset = anchor - start + Rotation.from_rotvec(self.nominal_tilt * axis).apply(lip - anchor)
+        lip_target = self.env.bowl_position() + [
+            *rng.uniform(-0.015, 0.015, size=2),
+            BOWL_HEIGHT + rng.uniform(*self.pour_height_range),
+        ]
+        end = lip_target - lip_offset
+        via = (start + end) / 2 + [*rng.normal(0.0, 0.02, size=2), rng.uniform(0.0, 0.05)]
+        self.carry = Reach(start, via, end, rng.uniform(*self.carry_range), rng.uniform(-0.3, 0.3))
+        self.tilt_speed = rng.uniform(*self.tilt_speed_range)
+        self.straighten_speed = rng.uniform(*self.straighten_speed_range)
+        self.target_out = self.env.fraction * self.env.num_balls - self.lead
+        self.tilt, self.straightening, self.pivot = 0.0, False, None
+        self.t = 0.0
+        self.dt = self.env.control_timestep
+        return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        if self.t < self.carry.duration:
+            position = self.carry.position(self.t)
+            velocity = (self.carry.position(self.t + self.dt) - position) / self.dt
+            q_dot = self.tracker.joint_velocity(self.env, position, self.level, velocity)
+        else:
+            q_dot = self._pour()
+        self.t += self.dt
+        return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)
+
+    def _pour(self) -> np.ndarray:
+        """Turn the cup about the wrist's pitch axis (frozen where the carry ended) and back."""
+        if self.pivot is None:
+            hand = self.carry.end
+            self.pivot = (*_wrist_pivot(self.env, self.env.site_pose(self.env.lip_site)[0]), hand)
+        anchor, axis, hand = self.pivot
+        balls_out = self.env.num_balls - self.env.ball_counts()[0]
+        self.straightening = self.straightening or balls_out >= self.target_out
+        if self.straightening:
+            rate = -min(self.straighten_speed, self.tilt / self.dt)
+        else:
+            rate = min(self.tilt_speed, (self.max_tilt - self.tilt) / self.dt)
+        self.tilt += rate * self.dt
+        turn = Rotation.from_rotvec(self.tilt * axis)
+        position = anchor + turn.apply(hand - anchor)
+        velocity = rate * np.cross(axis, position - anchor)
+        return self.tracker.joint_velocity(
+            self.env, position, turn.as_matrix() @ self.level, velocity, rate * axis
+        )

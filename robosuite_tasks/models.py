@@ -21,6 +21,13 @@ def set_collision_bits(obj: MujocoObject, contype: int, conaffinity: int) -> Non
         geom.set("conaffinity", str(conaffinity))
 
 
+def set_condim(obj: MujocoObject, condim: int) -> None:
+    """Set the contact dimensionality of all the object's collision geoms (1: frictionless)."""
+    for geom in obj.get_obj().iter("geom"):
+        if geom.get("group") == "0":
+            geom.set("condim", str(condim))
+
+
 class ForkObject(CompositeObject):
     """A fork along its local +z axis: handle from z=0 down to four tines that end at the `tip` site.
 
@@ -74,7 +81,9 @@ class ForkObject(CompositeObject):
 class VesselObject(CompositeObject):
     """An open cylinder with a flat bottom (a cup, glass or bowl) made of box walls and a disc.
 
-    The origin is the center of the bottom's lower face, +z points out of the opening.
+    The origin is the center of the bottom's lower face, +z points out of the opening. The `lip` site is
+    on the rim at +x. With `handle_gap > 0`, a (visual) mug handle stands at -x, its grip bar
+    `handle_gap` away from the wall, `handle_half_width` thick along y and centered at `handle_height`.
 
     Args:
         name: Object name.
@@ -84,6 +93,9 @@ class VesselObject(CompositeObject):
         n_walls: Number of boxes approximating the round wall.
         rgba: Color.
         density: Density of the material (kg/m³).
+        handle_gap: Distance from the outer wall to the handle's grip bar (0: no handle).
+        handle_half_width: Half-thickness of the grip bar across the handle, m.
+        handle_height: Height of the grip bar's center above the origin, m.
         joints: Joints of the object (`None` for one fixed in place or attached to the robot).
     """
 
@@ -96,6 +108,9 @@ class VesselObject(CompositeObject):
         n_walls: int = 16,
         rgba: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0),
         density: float = 500.0,
+        handle_gap: float = 0.0,
+        handle_half_width: float = 0.006,
+        handle_height: float = 0.0,
         joints: list | None = None,
     ):
         self.inner_radius = inner_radius
@@ -103,7 +118,7 @@ class VesselObject(CompositeObject):
         self.height = height
         args: dict = {}
 
-        def add(kind: str, gname: str, size, pos, quat=None) -> None:
+        def add(kind: str, gname: str, size, pos, quat=None, obj_type: str = "all") -> None:
             add_to_dict(
                 dic=args,
                 geom_types=kind,
@@ -115,7 +130,7 @@ class VesselObject(CompositeObject):
                 geom_materials=None,
                 geom_frictions=(0.5, 0.005, 0.0001),
                 geom_condims=3,
-                obj_types="all",
+                obj_types=obj_type,
             )
 
         outer = inner_radius + wall
@@ -126,11 +141,27 @@ class VesselObject(CompositeObject):
             center = (inner_radius + wall / 2) * np.array([np.cos(angle), np.sin(angle)])
             quat = (np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2))
             add("box", f"wall{i}", (wall / 2, half_width, height / 2), (*center, height / 2), quat)
+        if handle_gap > 0:
+            bar_x = -(outer + handle_gap)
+            add(
+                "box", "handle", (0.004, handle_half_width, 0.03), (bar_x, 0.0, handle_height), None, "visual"
+            )
+            for end in (-1, 1):
+                z = handle_height + end * 0.026
+                add(
+                    "box",
+                    f"handle_arm{end + 1}",
+                    (handle_gap / 2, 0.004, 0.004),
+                    (bar_x / 2 - outer / 2, 0.0, z),
+                    None,
+                    "visual",
+                )
         super().__init__(
             name=name,
             total_size=(outer, outer, height / 2),
             locations_relative_to_center=True,
             joints=joints,
             density=density,
+            sites=[{"name": "lip", "pos": f"{outer} 0 {height}", "size": "0.003", "rgba": "1 0 0 0"}],
             **args,
         )
