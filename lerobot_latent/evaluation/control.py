@@ -1,0 +1,70 @@
+"""Latent controllability (paper §III, §V): the smallest final-state error any bounded latent sequence
+reaches, found by batched gradient-based shooting through the decoder and the known dynamics."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from lerobot_latent.evaluation.decoder import LatentDecoder
+
+
+def sample_pairs(
+    episode_index: np.ndarray, num_pairs: int, min_gap: int, max_gap: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random (start, goal) frame indices in the same episode, the goal `min_gap..max_gap` steps later.
+
+    Raises:
+        ValueError: if no episode is longer than `max_gap` frames.
+    """
+    episodes, starts, counts = np.unique(episode_index, return_index=True, return_counts=True)
+    usable = counts > max_gap
+    if not usable.any():
+        raise ValueError(f"Controllability needs an episode longer than {max_gap} frames; none is.")
+    starts, counts = starts[usable], counts[usable]
+    chosen = rng.integers(len(starts), size=num_pairs)
+    gap = rng.integers(min_gap, max_gap + 1, size=num_pairs)
+    offset = (rng.random(num_pairs) * (counts[chosen] - gap)).astype(int)
+    first = starts[chosen] + offset
+    return first, first + gap
+
+
+def shoot(
+    decoder: LatentDecoder,
+    starts: Tensor,
+    goals: Tensor,
+    horizons: np.ndarray,
+    error: Callable[[Tensor, Tensor], Tensor],
+    dt: float,
+    iterations: int = 100,
+    lr: float = 0.1,
+    seed: int = 0,
+) -> np.ndarray:
+    """Minimum of `error(q_K, goal)` over latent sequences `z_1..z_K`, `|z| ≤ latent_range`, per pair.
+
+    Pair `i` may act for `horizons[i]` steps (the robot holds still afterwards). Latents are parameterized
+    as `latent_range·tanh(u)` and optimized with Adam on the squared error; the best error seen at any
+    iteration is returned, so the result is an upper bound on each model's true minimum, found with the
+    same budget for every model.
+    """
+    horizons = torch.as_tensor(horizons)
+    k_max = int(horizons.max())
+    active = (torch.arange(k_max)[None, :] < horizons[:, None]).float()[..., None]
+    generator = torch.Generator().manual_seed(seed)
+    u = (0.1 * torch.randn(len(starts), k_max, decoder.latent_dim, generator=generator)).requires_grad_()
+    optimizer = torch.optim.Adam([u], lr=lr)
+    best = torch.full((len(starts),), torch.inf)
+    for _ in range(iterations + 1):
+        latents = decoder.latent_range * torch.tanh(u)
+        q = starts
+        for k in range(k_max):
+            q = q + active[:, k] * decoder(latents[:, k], q) * dt
+        errors = error(q, goals)
+        best = torch.minimum(best, errors.detach())
+        optimizer.zero_grad()
+        (errors**2).sum().backward()
+        optimizer.step()
+    return best.numpy()

@@ -1,0 +1,88 @@
+"""A trained embedding as a differentiable, batched function `a = φ(z, q)` in dataset units, plus the
+planar dynamics `q' = q + clip(a)·dt` in torch, for rollouts and gradient-based latent search."""
+
+from __future__ import annotations
+
+import torch
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot.utils.constants import OBS_STATE
+from torch import Tensor, nn
+
+from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
+from lerobot_latent.training.trainer import unnormalize_action
+
+
+def _affine(function, dim: int) -> tuple[Tensor, Tensor]:
+    """Per-dimension (scale, offset) of an affine per-dimension map, probed at 0 and 1."""
+    values = function(torch.stack([torch.zeros(dim), torch.ones(dim)])).detach().float()
+    return values[1] - values[0], values[0]
+
+
+class LatentDecoder(nn.Module):
+    """`φ(z, q)` with the policy's state normalization and action unnormalization applied.
+
+    Latents are clamped to `±latent_range` and actions to `[low, high]`: the policy's safety limits
+    intersected with the arm's joint-velocity limit, i.e. what the robot would execute.
+
+    Args:
+        policy: A trained latent_action policy conditioned on `observation.state`.
+        preprocessor: Its preprocessor (normalizes the state).
+        postprocessor: Its postprocessor (unnormalizes and clips the action).
+        max_joint_velocity: The arm's joint-velocity limit.
+    """
+
+    def __init__(
+        self,
+        policy: LatentActionPolicy,
+        preprocessor: PolicyProcessorPipeline,
+        postprocessor: PolicyProcessorPipeline,
+        max_joint_velocity: float,
+    ):
+        super().__init__()
+        config = policy.config
+        if list(config.condition_keys) != [OBS_STATE]:
+            raise ValueError(
+                f"LatentDecoder needs a policy conditioned on ['{OBS_STATE}'], got {config.condition_keys}."
+            )
+        self.model = policy.model.eval()
+        self.latent_dim = config.latent_dim
+        self.latent_range = config.latent_range
+        state_dim = config.input_features[OBS_STATE].shape[0]
+        self.state_scale, self.state_offset = _affine(
+            lambda x: preprocessor({OBS_STATE: x})[OBS_STATE], state_dim
+        )
+        self.action_scale, self.action_offset = _affine(
+            lambda x: unnormalize_action(postprocessor, x), config.action_dim
+        )
+        safety = next(step for step in postprocessor.steps if isinstance(step, LatentActionSafetyStep))
+        self.low = torch.clamp(
+            torch.as_tensor(safety.action_min, dtype=torch.float32), min=-max_joint_velocity
+        )
+        self.high = torch.clamp(
+            torch.as_tensor(safety.action_max, dtype=torch.float32), max=max_joint_velocity
+        )
+        for parameter in self.model.parameters():
+            parameter.requires_grad_(False)
+
+    def forward(self, latent: Tensor, state: Tensor) -> Tensor:
+        """Joint velocities for latents `(B, d)` at states `(B, n)` (both unnormalized)."""
+        latent = latent.clamp(-self.latent_range, self.latent_range)
+        normalized = self.model.decode(latent, state * self.state_scale + self.state_offset)
+        action = normalized * self.action_scale + self.action_offset
+        return torch.minimum(torch.maximum(action, self.low), self.high)
+
+
+def rollout(decoder: LatentDecoder, state: Tensor, latents: Tensor, dt: float) -> Tensor:
+    """States visited from `state` `(B, n)` under latents `(B, K, d)`: shape `(B, K + 1, n)`."""
+    states = [state]
+    for k in range(latents.shape[1]):
+        states.append(states[-1] + decoder(latents[:, k], states[-1]) * dt)
+    return torch.stack(states, dim=1)
+
+
+def end_effector(q: Tensor, link_length: float, base: Tensor | None = None) -> Tensor:
+    """Differentiable forward kinematics of one planar arm: end effector of joints `(..., n)`, `(..., 2)`."""
+    angles = torch.cumsum(q, dim=-1)
+    position = link_length * torch.stack([torch.cos(angles).sum(-1), torch.sin(angles).sum(-1)], dim=-1)
+    return position if base is None else position + base

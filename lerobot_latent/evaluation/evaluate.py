@@ -1,0 +1,143 @@
+"""Measuring one trained embedding on its task: accuracy, controllability, consistency/scalability,
+disentanglement and reach (the paper's §V dependent measures)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from lerobot_latent.evaluation import metrics
+from lerobot_latent.evaluation.control import sample_pairs, shoot
+from lerobot_latent.evaluation.decoder import LatentDecoder, end_effector, rollout
+from lerobot_latent.evaluation.tasks import EvalTask
+from lerobot_latent.tasks.planar import kinematics
+from lerobot_latent.tasks.planar.reach import START_POSTURE
+
+
+@dataclass
+class EvalSettings:
+    """How much evaluation each model gets (the same for every model).
+
+    Args:
+        control_pairs: (start, goal) pairs of the controllability search.
+        control_min_gap: Fewest demonstration steps between start and goal.
+        control_max_gap: Most demonstration steps between start and goal; a pair may act for twice its gap.
+        control_iterations: Adam iterations of the latent search.
+        consistency_states: States along the task at which the latent grid is applied.
+        consistency_grid: Latent values in `[-1, 1]` applied at each state.
+        disentanglement_states: States at which the latent axes' end-effector motions are compared.
+        reach_goals: Goals sampled from the reach task's goal region.
+        reach_grid: Constant latents tried for each goal.
+    """
+
+    control_pairs: int = 1000
+    control_min_gap: int = 5
+    control_max_gap: int = 20
+    control_iterations: int = 60
+    consistency_states: int = 25
+    consistency_grid: int = 21
+    disentanglement_states: int = 25
+    reach_goals: int = 100
+    reach_grid: int = 41
+
+
+def one_step(decoder: LatentDecoder, latent: np.ndarray, state: np.ndarray, dt: float) -> np.ndarray:
+    """The states `q + φ(z, q)·dt` after one transition, for batches of latents and states."""
+    with torch.no_grad():
+        q = torch.as_tensor(state, dtype=torch.float32)
+        action = decoder(torch.as_tensor(latent, dtype=torch.float32), q)
+    return (q + action * dt).double().numpy()
+
+
+def controllability(
+    task: EvalTask,
+    env,
+    decoder: LatentDecoder,
+    test_states: Tensor,
+    test_episodes: np.ndarray,
+    s: EvalSettings,
+) -> float:
+    """Mean minimum final error between test-set (start, goal) pairs of the same episode."""
+    rng = np.random.default_rng(0)
+    first, last = sample_pairs(test_episodes, s.control_pairs, s.control_min_gap, s.control_max_gap, rng)
+    errors = shoot(
+        decoder,
+        test_states[first],
+        test_states[last],
+        horizons=2 * (last - first),
+        error=lambda q, goal: task.control_error(env, q, goal),
+        dt=env.dt,
+        iterations=s.control_iterations,
+    )
+    return float(errors.mean())
+
+
+def consistency_r2(
+    task: EvalTask, env, decoder: LatentDecoder, test_states: np.ndarray, s: EvalSettings
+) -> float:
+    """R² of the line from z to the signed distance moved along the task axis, pooled over states."""
+    order = np.argsort(task.coordinate(env, test_states))
+    picks = order[np.linspace(0, len(order) - 1, s.consistency_states).round().astype(int)]
+    grid = np.linspace(-1.0, 1.0, s.consistency_grid)
+    states = np.repeat(test_states[picks], len(grid), axis=0)
+    latents = np.tile(grid, len(picks))[:, None]
+    progress = task.progress(env, states, one_step(decoder, latents, states, env.dt))
+    return metrics.linear_fit_r2(latents[:, 0], progress)
+
+
+def disentanglement_deg(env, decoder: LatentDecoder, test_states: np.ndarray, s: EvalSettings) -> float:
+    """Mean angle between the end-effector motions of z₁ and z₂ (central differences at ±1)."""
+    rng = np.random.default_rng(0)
+    states = test_states[rng.choice(len(test_states), s.disentanglement_states, replace=False)]
+    directions = []
+    for axis in range(2):
+        unit = np.zeros((len(states), 2))
+        unit[:, axis] = 1.0
+        forward = kinematics.end_effector(one_step(decoder, unit, states, env.dt), env.link_length)
+        backward = kinematics.end_effector(one_step(decoder, -unit, states, env.dt), env.link_length)
+        directions.append(forward - backward)
+    return float(metrics.line_angle_deg(*directions).mean())
+
+
+def reach_rollouts(env, decoder: LatentDecoder, grid: np.ndarray, steps: int) -> np.ndarray:
+    """End-effector paths from the start posture under each constant latent of `grid`: `(G, steps+1, 2)`."""
+    start = torch.as_tensor(START_POSTURE, dtype=torch.float32).expand(len(grid), -1)
+    latents = torch.as_tensor(grid, dtype=torch.float32)[:, None, None].expand(-1, steps, 1)
+    with torch.no_grad():
+        states = rollout(decoder, start, latents, env.dt)
+    return end_effector(states.double(), env.link_length).numpy()
+
+
+def reach(env, decoder: LatentDecoder, episode_length: int, s: EvalSettings) -> tuple[float, float]:
+    """Mean final distance to sampled goals and path length, holding the best constant z for each goal."""
+    paths = reach_rollouts(env, decoder, np.linspace(-1.0, 1.0, s.reach_grid), episode_length)
+    goals = env.region.sample(np.random.default_rng(0), s.reach_goals)
+    distances = np.linalg.norm(paths[None, :, -1] - goals[:, None], axis=-1)
+    best = distances.argmin(axis=1)
+    return float(distances.min(axis=1).mean()), float(metrics.path_length(paths[best]).mean())
+
+
+def evaluate_model(
+    task: EvalTask,
+    env,
+    decoder: LatentDecoder,
+    test_states: np.ndarray,
+    test_episodes: np.ndarray,
+    episode_length: int,
+    settings: EvalSettings,
+) -> dict[str, float]:
+    """Every metric that applies to `task`, in absolute units (relative ones are formed across models)."""
+    states = torch.as_tensor(test_states, dtype=torch.float32)
+    results = {"control_error": controllability(task, env, decoder, states, test_episodes, settings)}
+    if task.progress is not None:
+        results["r2"] = consistency_r2(task, env, decoder, test_states, settings)
+    if task.disentanglement:
+        results["latent_angle_deg"] = disentanglement_deg(env, decoder, test_states, settings)
+    if task.reach:
+        results["reach_final_dist"], results["reach_path_length"] = reach(
+            env, decoder, episode_length, settings
+        )
+    return results

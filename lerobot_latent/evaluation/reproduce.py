@@ -1,0 +1,181 @@
+"""`lerobot-latent-reproduce`: the paper's simulation study (§V) end to end, by one command.
+
+Example:
+    lerobot-latent-reproduce --output_dir=outputs/reproduce
+    lerobot-latent-reproduce --output_dir=outputs/reproduce_quick --quick=true
+
+Records every task once, trains each model type with `--seeds` seeds on it (in `--workers` processes),
+evaluates accuracy, controllability, consistency, disentanglement and reach, and writes `results.json`
+(`task → model → metric → {mean, std, n}`), `results.md` (measured next to the paper's values), `run.json`
+(settings and timings) and one PNG figure per task. Seed 0 of every model is kept under `models/`.
+"""
+
+import dataclasses
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import datasets
+from lerobot.configs import parser
+
+from lerobot_latent.evaluation.evaluate import EvalSettings
+from lerobot_latent.evaluation.figures import make_figures
+from lerobot_latent.evaluation.pipeline import (
+    Job,
+    TrainSettings,
+    aggregate,
+    dataset_root,
+    record_tasks,
+    run_jobs,
+)
+from lerobot_latent.evaluation.report import results_markdown
+from lerobot_latent.evaluation.tasks import TASKS
+from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+
+#: What `--quick` changes (only where the flag is still at its default).
+QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 2000, "control_pairs": 200}
+
+
+@dataclass
+class ReproduceConfig:
+    """`lerobot-latent-reproduce` configuration.
+
+    Args:
+        output_dir: Folder for datasets, models, results and figures. Must be new or empty unless
+            `--overwrite=true`.
+        tasks: Tasks to run (default: all four).
+        models: Model types (default: all five; `pca` is required, the other metrics are relative to it).
+        seeds: Independently trained models per type and task.
+        num_pairs: State-action pairs recorded per task (rounded up to whole episodes).
+        steps: Training steps of every neural model (the same budget for all).
+        batch_size: Minibatch size of every neural model.
+        hidden_dim: Hidden width of encoder and decoder, for every model.
+        num_layers: Linear layers of encoder and decoder, for every model.
+        kl_weight: KL weight of VAE and cVAE.
+        control_pairs: (start, goal) pairs of the controllability search per model.
+        control_iterations: Adam iterations of the controllability search.
+        workers: Parallel processes (one torch thread each).
+        quick: Smoke-test preset: 3 seeds, 3000 pairs, 2000 steps, 200 control pairs (flags set to
+            non-default values win).
+        overwrite: Delete an existing `output_dir` first.
+    """
+
+    output_dir: str = "outputs/reproduce"
+    tasks: list[str] = field(default_factory=lambda: list(TASKS))
+    models: list[str] = field(default_factory=lambda: list(MODELS))
+    seeds: int = 10
+    num_pairs: int = 10_000
+    steps: int = 4000
+    batch_size: int = 512
+    hidden_dim: int = 30
+    num_layers: int = 3
+    kl_weight: float = 0.01
+    control_pairs: int = 1000
+    control_iterations: int = 60
+    workers: int = 2
+    quick: bool = False
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        if self.quick:
+            defaults = ReproduceConfig()
+            for name, value in QUICK.items():
+                if getattr(self, name) == getattr(defaults, name):
+                    setattr(self, name, value)
+        unknown = [t for t in self.tasks if t not in TASKS]
+        if unknown:
+            raise ValueError(f"--tasks has unknown task(s) {unknown}; choose from {list(TASKS)}.")
+        bad = [m for m in self.models if m not in MODELS]
+        if bad:
+            raise ValueError(f"--models has unknown model(s) {bad}; choose from {list(MODELS)}.")
+        if "pca" not in self.models:
+            raise ValueError("--models must include 'pca': accuracy and controllability are relative to it.")
+        for name in ("seeds", "num_pairs", "steps", "batch_size", "control_pairs", "workers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
+
+
+def prepare_output_dir(cfg: ReproduceConfig) -> Path:
+    output_dir = Path(cfg.output_dir)
+    if output_dir.exists() and any(output_dir.iterdir()):
+        if not cfg.overwrite:
+            raise FileExistsError(
+                f"--output_dir '{output_dir}' is not empty. Choose a new folder or pass --overwrite=true."
+            )
+        shutil.rmtree(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    return output_dir
+
+
+def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
+    """Every (task, model, seed); neural models first so the cheap PCA fits fill the gaps at the end."""
+    train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
+    evaluation = EvalSettings(control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations)
+    jobs = [
+        Job(
+            task=task,
+            model=model,
+            seed=seed,
+            dataset_root=str(dataset_root(output_dir, task)),
+            train=train,
+            evaluation=evaluation,
+            save_dir=str(output_dir / "models" / task / model) if seed == 0 else None,
+        )
+        for task in cfg.tasks
+        for model in cfg.models
+        for seed in range(cfg.seeds)
+    ]
+    return sorted(jobs, key=lambda job: job.model == "pca")
+
+
+def reproduce(cfg: ReproduceConfig) -> dict:
+    """Run the whole study and write its outputs; return the results dictionary."""
+    output_dir = prepare_output_dir(cfg)
+    timings = {}
+    start = time.perf_counter()
+    record_tasks(cfg.tasks, output_dir, cfg.num_pairs, cfg.workers)
+    timings["record_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    runs = run_jobs(make_jobs(cfg, output_dir), cfg.workers)
+    timings["train_evaluate_s"] = time.perf_counter() - start
+    results = aggregate(runs)
+    results = {task: {m: results[task][m] for m in cfg.models} for task in cfg.tasks}
+
+    start = time.perf_counter()
+    make_figures(output_dir, cfg.tasks)
+    timings["figures_s"] = time.perf_counter() - start
+    timings["total_s"] = sum(timings.values())
+
+    (output_dir / "results.json").write_text(json.dumps(results, indent=2))
+    header = (
+        "# Reproduction of Losey et al. (ICRA 2020), §V\n\n"
+        f"`lerobot-latent-reproduce --output_dir={cfg.output_dir}"
+        + (" --quick=true" if cfg.quick else "")
+        + f"`: {cfg.seeds} seeds, {cfg.num_pairs} pairs per task, {cfg.steps} training steps "
+        f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s."
+    )
+    (output_dir / "results.md").write_text(results_markdown(results, header))
+    (output_dir / "run.json").write_text(
+        json.dumps({"config": dataclasses.asdict(cfg), "timings_s": timings}, indent=2)
+    )
+    print(results_markdown(results, header))
+    return results
+
+
+@parser.wrap()
+def reproduce_cli(cfg: ReproduceConfig) -> dict:
+    return reproduce(cfg)
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.WARNING)
+    datasets.disable_progress_bars()
+    reproduce_cli()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""End to end: `lerobot-latent-reproduce` at smaller-than-`--quick` settings writes the promised outputs."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from lerobot_latent.evaluation.reproduce import ReproduceConfig
+
+TASKS = ["planar_sine", "planar_rotate", "planar_circle", "planar_reach"]
+MODELS = ["pca", "ae", "vae", "cae", "cvae"]
+EXPECTED = {
+    "planar_sine": {"recon_rel_pca", "control_rel_pca", "r2"},
+    "planar_rotate": {"recon_rel_pca", "control_rel_pca", "r2"},
+    "planar_circle": {"recon_rel_pca", "control_rel_pca", "latent_angle_deg"},
+    "planar_reach": {"recon_rel_pca", "control_rel_pca", "reach_final_dist", "reach_path_length"},
+}
+
+
+def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
+    output_dir = tmp_path / "reproduce"
+    command = [
+        sys.executable,
+        "-m",
+        "lerobot_latent.evaluation.reproduce",
+        f"--output_dir={output_dir}",
+        "--quick=true",
+        "--seeds=2",
+        "--num_pairs=600",
+        "--steps=200",
+        "--control_pairs=20",
+        "--control_iterations=10",
+    ]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    results = json.loads((output_dir / "results.json").read_text())
+    assert list(results) == TASKS
+    for task in TASKS:
+        assert list(results[task]) == MODELS
+        for model in MODELS:
+            assert set(results[task][model]) == EXPECTED[task]
+            for value in results[task][model].values():
+                assert set(value) == {"mean", "std", "n"} and value["n"] == 2
+                assert isinstance(value["mean"], float) and value["std"] >= 0
+        assert results[task]["pca"]["recon_rel_pca"]["mean"] == pytest.approx(1.0)
+        assert (output_dir / f"figure_{task}.png").stat().st_size > 10_000
+    table = (output_dir / "results.md").read_text()
+    assert "(0.0374 ± 0.004)" in table  # the paper's Sine cVAE accuracy, next to ours
+    run = json.loads((output_dir / "run.json").read_text())
+    assert run["config"]["seeds"] == 2 and run["timings_s"]["total_s"] > 0
+
+
+def test_quick_preset_and_bad_input():
+    quick = ReproduceConfig(quick=True)
+    assert (quick.seeds, quick.num_pairs) == (3, 3000)
+    assert ReproduceConfig(quick=True, seeds=5).seeds == 5
+    with pytest.raises(ValueError, match="include 'pca'"):
+        ReproduceConfig(models=["cvae"])
+    with pytest.raises(ValueError, match="unknown task"):
+        ReproduceConfig(tasks=["planar_square"])
+
+
+def test_refuses_a_non_empty_output_dir(tmp_path):
+    (tmp_path / "keep.txt").write_text("x")
+    from lerobot_latent.evaluation.reproduce import prepare_output_dir
+
+    with pytest.raises(FileExistsError, match="--overwrite=true"):
+        prepare_output_dir(ReproduceConfig(output_dir=str(tmp_path)))
