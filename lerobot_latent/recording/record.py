@@ -2,29 +2,55 @@
 
 Example:
     lerobot-latent-record --env.type=planar_sine --dataset.repo_id=local/planar_sine --dataset.root=DIR
+    lerobot-latent-record --env.type=robosuite_pour --dataset.repo_id=local/pour --num_workers=2 \
+        --dataset.video=true
 
 Flags mirror `lerobot-record`: `--dataset.repo_id`, `--dataset.root`, `--dataset.num_episodes`,
-`--dataset.fps`, `--dataset.push_to_hub`. Recording is deterministic for a given `--seed`: episode `i` is
-reset with seed `seed + i`. Only episodes the env reports as successful are kept.
+`--dataset.fps`, `--dataset.video`, `--dataset.push_to_hub`. Recording is deterministic for a given
+`--seed` and `--num_workers`: worker `w` of K resets its attempts with the seeds `seed + w + j·K`. Only
+episodes the env reports as successful are kept. Ctrl-C (or SIGTERM) stops after the current step and
+leaves a finalized dataset with every episode saved so far.
 """
 
+import dataclasses
 import logging
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import datasets
 import numpy as np
 from lerobot.configs import parser
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
-import lerobot_latent.tasks  # noqa: F401  (registers every --env.type)
-from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+import lerobot_latent.tasks  # noqa: F401  (registers the planar --env.type choices)
+import robosuite_tasks.configs  # noqa: F401  (registers --env.type=robosuite_*, without importing robosuite)
+from lerobot_latent.recording.episodes import (
+    GOAL,
+    attempt_seeds,
+    dataset_features,
+    record_episode,
+    record_shard,
+)
+from lerobot_latent.recording.hub import push_dataset
+from lerobot_latent.recording.interrupt import stop_on_signals
+from lerobot_latent.recording.parallel import CONTEXT, record_parallel
+from lerobot_latent.tasks.base import LatentTaskConfig
 
-GOAL = "goal"
+__all__ = [
+    "GOAL",
+    "DatasetRecordConfig",
+    "RecordConfig",
+    "dataset_features",
+    "record_dataset",
+    "record_episode",
+]
+
+#: Camera recorded by `--dataset.video=true`.
+VIDEO_CAMERA = "agentview"
 
 
 @dataclass
@@ -35,8 +61,10 @@ class DatasetRecordConfig:
         repo_id: Dataset id, `<user>/<name>` (e.g. `local/planar_sine`).
         root: Local folder of the dataset. Defaults to `$HF_LEROBOT_HOME/<repo_id>`. Must not exist yet.
         num_episodes: Successful episodes to record. Defaults to the task's `num_episodes`.
-        fps: Control rate. Defaults to the task's `fps`; for the planar tasks it sets dt = 1/fps.
-        push_to_hub: Push the finished dataset to the Hugging Face Hub.
+        fps: Control rate. Defaults to the task's `fps`; it sets the simulation's control period.
+        video: Also record the agentview camera as `observation.images.agentview`, through LeRobot's video
+            encoding (robosuite tasks only).
+        push_to_hub: Push the finished dataset, with a dataset card, to the Hugging Face Hub.
         private: Create the Hub repository as private.
     """
 
@@ -44,6 +72,7 @@ class DatasetRecordConfig:
     root: str | None = None
     num_episodes: int | None = None
     fps: int | None = None
+    video: bool = False
     push_to_hub: bool = False
     private: bool = False
 
@@ -53,15 +82,18 @@ class RecordConfig:
     """`lerobot-latent-record` configuration.
 
     Args:
-        env: The task (`--env.type=planar_sine`, ...).
+        env: The task (`--env.type=planar_sine`, `--env.type=robosuite_feed`, ...).
         dataset: Output dataset options.
-        seed: Base seed; episode `i` uses `seed + i`.
+        seed: Base seed of the episodes' resets.
+        num_workers: Processes recording shards in parallel, merged at the end with LeRobot's
+            `aggregate_datasets`.
         max_attempts_factor: Give up after `factor × num_episodes` attempts (failed episodes are dropped).
     """
 
     env: EnvConfig = field(default_factory=lambda: EnvConfig.get_choice_class("planar_sine")())
     dataset: DatasetRecordConfig = field(default_factory=DatasetRecordConfig)
     seed: int = 0
+    num_workers: int = 1
     max_attempts_factor: float = 2.0
 
 
@@ -72,25 +104,6 @@ def latent_task_names() -> list[str]:
         for name in EnvConfig.get_known_choices()
         if issubclass(EnvConfig.get_choice_class(name), LatentTaskConfig)
     )
-
-
-def dataset_features(env_cfg: LatentTaskConfig, demonstrator: Demonstrator, observation: dict) -> dict:
-    """LeRobot feature spec of a recording: state, optional environment state, action and goal."""
-
-    def vector(dim: int, names: list[str]) -> dict[str, Any]:
-        return {"dtype": "float32", "shape": (dim,), "names": names}
-
-    state_dim = observation["agent_pos"].shape[0]
-    action_dim = env_cfg.features[ACTION].shape[0]
-    features = {
-        OBS_STATE: vector(state_dim, [f"q{i}" for i in range(state_dim)]),
-        ACTION: vector(action_dim, [f"a{i}" for i in range(action_dim)]),
-        GOAL: vector(len(demonstrator.goal_names), list(demonstrator.goal_names)),
-    }
-    if "environment_state" in observation:
-        env_dim = observation["environment_state"].shape[0]
-        features[OBS_ENV_STATE] = vector(env_dim, [f"e{i}" for i in range(env_dim)])
-    return features
 
 
 def resolve_root(dataset_cfg: DatasetRecordConfig) -> Path:
@@ -105,6 +118,7 @@ def resolve_root(dataset_cfg: DatasetRecordConfig) -> Path:
 
 
 def validate_config(cfg: RecordConfig) -> LatentTaskConfig:
+    """Check the flags and return the task config they describe (with the camera on for video)."""
     if not isinstance(cfg.env, LatentTaskConfig):
         raise ValueError(
             f"--env.type={cfg.env.type} has no scripted demonstrator. Choose one of: {latent_task_names()}."
@@ -115,101 +129,90 @@ def validate_config(cfg: RecordConfig) -> LatentTaskConfig:
         cfg.env.fps = cfg.dataset.fps
     if cfg.dataset.num_episodes is not None and cfg.dataset.num_episodes <= 0:
         raise ValueError(f"--dataset.num_episodes must be positive, got {cfg.dataset.num_episodes}.")
+    if cfg.num_workers < 1:
+        raise ValueError(f"--num_workers must be at least 1, got {cfg.num_workers}.")
+    if cfg.dataset.video:
+        if not hasattr(cfg.env, "camera_name"):
+            camera_tasks = [
+                n for n in latent_task_names() if hasattr(EnvConfig.get_choice_class(n), "camera_name")
+            ]
+            raise ValueError(
+                f"--dataset.video=true needs a task with a camera; --env.type={cfg.env.type} has none. "
+                f"Use one of {camera_tasks}, or drop --dataset.video."
+            )
+        cfg.env = dataclasses.replace(cfg.env, camera_name=cfg.env.camera_name or VIDEO_CAMERA)
     return cfg.env
 
 
 def record_dataset(cfg: RecordConfig) -> LeRobotDataset:
-    """Record `num_episodes` successful demonstrations and return the finalized dataset."""
+    """Record `num_episodes` successful demonstrations and return the finalized dataset.
+
+    Raises `RuntimeError` if the demonstrator fails too often to reach `num_episodes` within
+    `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk.
+    """
     env_cfg = validate_config(cfg)
     root = resolve_root(cfg.dataset)
     num_episodes = cfg.dataset.num_episodes or env_cfg.num_episodes
-    env = env_cfg.make_env()
-    demonstrator = env_cfg.make_demonstrator()
-
-    observation, _ = env.reset(seed=cfg.seed)
-    dataset = LeRobotDataset.create(
-        repo_id=cfg.dataset.repo_id,
-        fps=env_cfg.fps,
-        features=dataset_features(env_cfg, demonstrator, observation),
-        root=root,
-        robot_type=env_cfg.robot_type,
-        use_videos=False,
-    )
-    attempts, max_attempts = 0, int(np.ceil(cfg.max_attempts_factor * num_episodes))
+    max_attempts = int(np.ceil(cfg.max_attempts_factor * num_episodes))
     progress = tqdm(total=num_episodes, desc=f"record {env_cfg.type}", unit="episode")
+    outcomes: list[bool] = []
+
+    def on_attempt(success: bool) -> None:
+        outcomes.append(success)
+        progress.update(int(success))
+        progress.set_postfix(success_rate=f"{np.mean(outcomes):.0%}")
+
+    stop = CONTEXT.Event() if cfg.num_workers > 1 else threading.Event()
     try:
-        while dataset.num_episodes < num_episodes:
-            if attempts >= max_attempts:
-                raise RuntimeError(
-                    f"Only {dataset.num_episodes} of {attempts} demonstrations succeeded; "
-                    f"stopping before {num_episodes}. Check the task parameters."
+        with stop_on_signals(stop):
+            if cfg.num_workers == 1:
+                saved, attempts = record_shard(
+                    env_cfg,
+                    cfg.dataset.repo_id,
+                    root,
+                    num_episodes,
+                    max_attempts,
+                    attempt_seeds(cfg.seed, 0, 1),
+                    cfg.dataset.video,
+                    stop,
+                    on_attempt,
                 )
-            success = record_episode(env, demonstrator, dataset, seed=cfg.seed + attempts)
-            attempts += 1
-            if success:
-                dataset.save_episode()
-                progress.update(1)
             else:
-                dataset.clear_episode_buffer()
-            progress.set_postfix(success_rate=f"{dataset.num_episodes / attempts:.0%}")
+                saved, attempts = record_parallel(
+                    env_cfg,
+                    cfg.dataset.repo_id,
+                    root,
+                    num_episodes,
+                    max_attempts,
+                    cfg.seed,
+                    cfg.num_workers,
+                    cfg.dataset.video,
+                    stop,
+                    on_attempt,
+                )
     finally:
         progress.close()
-        dataset.finalize()
-        env.close()
-    logging.info(
-        "Recorded %d episodes (%d frames) into %s; demonstrator success rate %.1f%% (%d attempts).",
-        dataset.num_episodes,
-        dataset.num_frames,
-        root,
-        100 * dataset.num_episodes / max(attempts, 1),
-        attempts,
-    )
+    rate = saved / max(attempts, 1)
+    interrupted = " (interrupted)" if stop.is_set() else ""
     print(
-        f"Recorded {dataset.num_episodes} episodes, {dataset.num_frames} frames, into {root} "
-        f"(demonstrator success rate {dataset.num_episodes / max(attempts, 1):.1%})."
+        f"Recorded {saved} episodes into {root}{interrupted}; demonstrator success rate {rate:.1%} "
+        f"({saved}/{attempts} attempts)."
     )
-    return dataset
-
-
-def record_episode(env, demonstrator: Demonstrator, dataset: LeRobotDataset, seed: int) -> bool:
-    """Roll out one demonstration into the dataset's episode buffer; return whether it succeeded."""
-    observation, info = env.reset(seed=seed)
-    spec = demonstrator.reset(env, observation, info, np.random.default_rng(seed))
-    done = False
-    while not done:
-        action = np.asarray(demonstrator.act(observation), dtype=np.float32)
-        frame = {
-            OBS_STATE: observation["agent_pos"].astype(np.float32),
-            ACTION: action,
-            GOAL: spec.goal.astype(np.float32),
-            "task": spec.task,
-        }
-        if "environment_state" in observation:
-            frame[OBS_ENV_STATE] = observation["environment_state"].astype(np.float32)
-        dataset.add_frame(frame)
-        observation, _, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-    return bool(info.get("is_success", False))
-
-
-def push_dataset(dataset: LeRobotDataset, private: bool) -> None:
-    """Push to the Hub; on failure the local dataset stays and the message says how to retry."""
-    try:
-        dataset.push_to_hub(private=private)
-    except Exception as error:  # network, auth or Hub errors all leave the local copy intact
-        print(
-            f"Could not push {dataset.repo_id} to the Hub ({type(error).__name__}: {error}). "
-            f"The dataset is saved in {dataset.root}; push it later with:\n"
-            f'  python -c "from lerobot.datasets.lerobot_dataset import LeRobotDataset; '
-            f"LeRobotDataset('{dataset.repo_id}', root='{dataset.root}').push_to_hub()\""
+    if saved < num_episodes and not stop.is_set():
+        raise RuntimeError(
+            f"Only {saved} of {attempts} demonstrations succeeded; stopping before {num_episodes}. "
+            f"The {saved} episodes are saved in {root}. Check the task parameters."
         )
+    if saved == 0:
+        raise RuntimeError(f"Stopped before the first episode was saved; {root} holds no episodes.")
+    return LeRobotDataset(cfg.dataset.repo_id, root=root, video_backend="pyav")
 
 
 @parser.wrap()
 def record(cfg: RecordConfig) -> LeRobotDataset:
     dataset = record_dataset(cfg)
     if cfg.dataset.push_to_hub:
-        push_dataset(dataset, cfg.dataset.private)
+        push_dataset(dataset, cfg.env, cfg.dataset.private)
     return dataset
 
 

@@ -1,0 +1,150 @@
+"""Rolling out a task's demonstrator into a LeRobotDataset: features, frames and the episode loop."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from lerobot_latent.recording.interrupt import StopFlag
+from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+
+GOAL = "goal"
+
+
+def dataset_features(env_cfg: LatentTaskConfig, demonstrator: Demonstrator, observation: dict) -> dict:
+    """LeRobot feature spec of a recording: state, optional environment state and camera, action and goal."""
+
+    def vector(dim: int, names: list[str]) -> dict[str, Any]:
+        return {"dtype": "float32", "shape": (dim,), "names": names}
+
+    state_dim = observation["agent_pos"].shape[0]
+    action_dim = env_cfg.features[ACTION].shape[0]
+    features = {
+        OBS_STATE: vector(state_dim, [f"q{i}" for i in range(state_dim)]),
+        ACTION: vector(action_dim, [f"a{i}" for i in range(action_dim)]),
+        GOAL: vector(len(demonstrator.goal_names), list(demonstrator.goal_names)),
+    }
+    if "environment_state" in observation:
+        env_dim = observation["environment_state"].shape[0]
+        features[OBS_ENV_STATE] = vector(env_dim, [f"e{i}" for i in range(env_dim)])
+    for camera, image in observation.get("pixels", {}).items():
+        features[f"{OBS_IMAGES}.{camera}"] = {
+            "dtype": "video",
+            "shape": image.shape,
+            "names": ["height", "width", "channels"],
+        }
+    return features
+
+
+def episode_frames(
+    env, demonstrator: Demonstrator, seed: int, stop: StopFlag | None = None
+) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
+    """Roll out one demonstration: yields `(frame, info)` per step, info after the step. Ends at the
+    episode's end, or early once `stop` is set."""
+    stop = threading.Event() if stop is None else stop
+    observation, info = env.reset(seed=seed)
+    spec = demonstrator.reset(env, observation, info, np.random.default_rng(seed))
+    done = False
+    while not done and not stop.is_set():
+        action = np.asarray(demonstrator.act(observation), dtype=np.float32)
+        frame = {
+            OBS_STATE: observation["agent_pos"].astype(np.float32),
+            ACTION: action,
+            GOAL: spec.goal.astype(np.float32),
+            "task": spec.task,
+        }
+        if "environment_state" in observation:
+            frame[OBS_ENV_STATE] = observation["environment_state"].astype(np.float32)
+        for camera, image in observation.get("pixels", {}).items():
+            frame[f"{OBS_IMAGES}.{camera}"] = image
+        observation, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        yield frame, info
+
+
+def record_episode(
+    env, demonstrator: Demonstrator, dataset: LeRobotDataset, seed: int, stop: StopFlag | None = None
+) -> bool:
+    """Roll out one demonstration into the dataset's episode buffer; return whether it ran to its end and
+    succeeded (`info["is_success"]` at the last step)."""
+    stop = threading.Event() if stop is None else stop
+    last_info: dict[str, Any] = {}
+    for frame, info in episode_frames(env, demonstrator, seed, stop):
+        dataset.add_frame(frame)
+        last_info = info
+    return bool(last_info) and not stop.is_set() and bool(last_info.get("is_success", False))
+
+
+def attempt_seeds(base_seed: int, worker: int, num_workers: int) -> Iterator[int]:
+    """Reset seeds of one worker's attempts: `base + worker`, `base + worker + K`, ... (disjoint across the
+    K workers, and the same every run)."""
+    seed = base_seed + worker
+    while True:
+        yield seed
+        seed += num_workers
+
+
+def create_dataset(
+    env_cfg: LatentTaskConfig,
+    demonstrator: Demonstrator,
+    observation: dict,
+    repo_id: str,
+    root: Path,
+    video: bool,
+) -> LeRobotDataset:
+    """An empty LeRobotDataset (v3.0) whose features match the task's observations."""
+    return LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=env_cfg.fps,
+        features=dataset_features(env_cfg, demonstrator, observation),
+        root=root,
+        robot_type=env_cfg.robot_type,
+        use_videos=video,
+        streaming_encoding=video,
+    )
+
+
+def record_shard(
+    env_cfg: LatentTaskConfig,
+    repo_id: str,
+    root: Path,
+    num_episodes: int,
+    max_attempts: int,
+    seeds: Iterator[int],
+    video: bool,
+    stop: StopFlag,
+    on_attempt: Callable[[bool], None],
+) -> tuple[int, int]:
+    """Record up to `num_episodes` successful episodes into a new dataset at `root`.
+
+    Stops early after `max_attempts` attempts or once `stop` is set; the dataset is finalized in every
+    case, so all saved episodes stay loadable. `on_attempt(success)` is called after each full attempt.
+    Returns `(episodes saved, attempts)`.
+    """
+    env = env_cfg.make_env()
+    demonstrator = env_cfg.make_demonstrator()
+    observation, _ = env.reset(seed=0)
+    dataset = create_dataset(env_cfg, demonstrator, observation, repo_id, root, video)
+    attempts = 0
+    try:
+        while dataset.num_episodes < num_episodes and attempts < max_attempts and not stop.is_set():
+            success = record_episode(env, demonstrator, dataset, next(seeds), stop)
+            if stop.is_set():
+                dataset.clear_episode_buffer()
+                break
+            attempts += 1
+            if success:
+                dataset.save_episode()
+            else:
+                dataset.clear_episode_buffer()
+            on_attempt(success)
+    finally:
+        dataset.finalize()
+        env.close()
+    return dataset.num_episodes, attempts
