@@ -58,19 +58,31 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
 
     Args:
         posture_spread: Spread (rad) of the redundant postures that episodes start from.
+        wave_amplitude: Amplitude of the sine wave.
+        wave_wavelength: Wavelength of the sine wave.
+        wave_half_width: The wave spans x in [-half_width, half_width].
         speed_min: Slowest mean demonstration speed along the wave (units/s).
         speed_max: Fastest mean demonstration speed along the wave (units/s).
     """
 
     task: str = "PlanarSine-v0"
     posture_spread: float = 0.1
+    wave_amplitude: float = 0.5
+    wave_wavelength: float = 2.0
+    wave_half_width: float = 1.5
     speed_min: float = 0.2
     speed_max: float = 0.6
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
 
     @property
     def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
+        return {
+            **super().gym_kwargs,
+            "posture_spread": self.posture_spread,
+            "amplitude": self.wave_amplitude,
+            "wavelength": self.wave_wavelength,
+            "half_width": self.wave_half_width,
+        }
 
     def make_demonstrator(self) -> Demonstrator:
         from lerobot_latent.tasks.planar.sine import SineDemonstrator

@@ -62,7 +62,7 @@ class SineWave:
         return np.linalg.norm(np.asarray(position) - self.point(self.nearest_x(position)), axis=-1)
 
 
-#: A comfortable elbow-up posture whose end effector is near the middle of the wave.
+#: An elbow-up posture that seeds the random initial postures (which are then projected onto the wave).
 HOME_POSTURE = np.array([1.2, 0.5, -0.3, -0.4, -0.6])
 
 
@@ -73,15 +73,24 @@ class PlanarSineEnv(PlanarArmEnv):
     joint configuration is not a function of the position along the wave alone.
 
     Args:
-        wave: The sine wave to follow.
+        amplitude: Amplitude of the wave.
+        wavelength: Wavelength of the wave.
+        half_width: The wave spans `-half_width ≤ x ≤ half_width`.
         posture_spread: Standard deviation (rad) of the random joint offsets from `HOME_POSTURE` that seed
             each initial posture before it is projected onto the wave.
         **arm_kwargs: Forwarded to `PlanarArmEnv` (link length, dt, velocity limit, render mode).
     """
 
-    def __init__(self, wave: SineWave | None = None, posture_spread: float = 0.1, **arm_kwargs: Any):
+    def __init__(
+        self,
+        amplitude: float = 0.5,
+        wavelength: float = 2.0,
+        half_width: float = 1.5,
+        posture_spread: float = 0.1,
+        **arm_kwargs: Any,
+    ):
         super().__init__(n_joints=5, n_arms=1, **arm_kwargs)
-        self.wave = wave or SineWave()
+        self.wave = SineWave(amplitude=amplitude, wavelength=wavelength, x_min=-half_width, x_max=half_width)
         self.posture_spread = posture_spread
 
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
