@@ -36,7 +36,7 @@ class EvalSettings:
     control_pairs: int = 1000
     control_min_gap: int = 5
     control_max_gap: int = 20
-    control_iterations: int = 60
+    control_iterations: int = 40
     consistency_states: int = 25
     consistency_grid: int = 21
     disentanglement_states: int = 25

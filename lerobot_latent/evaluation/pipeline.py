@@ -31,7 +31,7 @@ RELATIVE = {"recon_rel_pca": "test_mse", "control_rel_pca": "control_error"}
 class TrainSettings:
     """Training budget and architecture, identical for every model and task."""
 
-    steps: int = 4000
+    steps: int = 2500
     batch_size: int = 512
     hidden_dim: int = 30
     num_layers: int = 3

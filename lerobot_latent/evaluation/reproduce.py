@@ -36,7 +36,7 @@ from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
 
 #: What `--quick` changes (only where the flag is still at its default).
-QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 2000, "control_pairs": 200}
+QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 1000, "control_pairs": 200}
 
 
 @dataclass
@@ -58,7 +58,7 @@ class ReproduceConfig:
         control_pairs: (start, goal) pairs of the controllability search per model.
         control_iterations: Adam iterations of the controllability search.
         workers: Parallel processes (one torch thread each).
-        quick: Smoke-test preset: 3 seeds, 3000 pairs, 2000 steps, 200 control pairs (flags set to
+        quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
         overwrite: Delete an existing `output_dir` first.
     """
@@ -68,13 +68,13 @@ class ReproduceConfig:
     models: list[str] = field(default_factory=lambda: list(MODELS))
     seeds: int = 10
     num_pairs: int = 10_000
-    steps: int = 4000
+    steps: int = 2500
     batch_size: int = 512
     hidden_dim: int = 30
     num_layers: int = 3
     kl_weight: float = 0.01
     control_pairs: int = 1000
-    control_iterations: int = 60
+    control_iterations: int = 40
     workers: int = 2
     quick: bool = False
     overwrite: bool = False

@@ -45,10 +45,10 @@ def sine_coordinate(env, q: np.ndarray) -> np.ndarray:
 
 
 def sine_progress(env, q: np.ndarray, q_next: np.ndarray) -> np.ndarray:
-    """End-effector distance moved, signed +1 when moving right along the wave."""
+    """End-effector distance moved, signed +1 when the end effector moves right (the paper's definition;
+    for motion along the wave, right is the wave's direction of increasing x)."""
     moved = kinematics.end_effector(q_next, env.link_length) - kinematics.end_effector(q, env.link_length)
-    direction = np.sign(sine_coordinate(env, q_next) - sine_coordinate(env, q))
-    return np.linalg.norm(moved, axis=-1) * direction
+    return np.linalg.norm(moved, axis=-1) * np.sign(moved[..., 0])
 
 
 def rotate_coordinate(env, q: np.ndarray) -> np.ndarray:
