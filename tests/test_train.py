@@ -179,3 +179,17 @@ def test_recording_with_few_episodes_cannot_split(tmp_path):
     ds = record_sine(tmp_path / "one", num_episodes=1)
     with pytest.raises(ValueError, match="at least 2 episodes"):
         train_latent_policy(LatentActionConfig(model="ae"), ds, steps=1, progress=False)
+
+
+def test_config_file_with_overrides(tmp_path, sine_dataset):
+    result = run(
+        [
+            "--config_path=configs/train_sine_cvae.json",
+            f"--dataset.root={sine_dataset.root}",
+            "--steps=30",
+            f"--output_dir={tmp_path / 'out'}",
+        ]
+    )
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((tmp_path / "out" / "train_metrics.json").read_text())
+    assert metrics["model"] == "cvae" and metrics["steps"] == 30
