@@ -1,0 +1,126 @@
+"""The robosuite assistive tasks: registration, observations, determinism, bad input, demonstrators."""
+
+import os
+
+os.environ.setdefault("PYNPUT_BACKEND", "dummy")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import robosuite  # noqa: E402
+
+import robosuite_tasks  # noqa: E402
+from robosuite_tasks.configs import GYM_IDS, RobosuiteFeedConfig, RobosuitePourConfig  # noqa: E402
+
+CONFIGS = {"Feed": RobosuiteFeedConfig, "Pour": RobosuitePourConfig}
+
+
+@pytest.fixture(scope="module", params=sorted(CONFIGS))
+def task(request):
+    """(task name, config, env) per task; the env is shared by the tests of the module."""
+    cfg = CONFIGS[request.param](episode_length=30)
+    env = cfg.make_env()
+    yield request.param, cfg, env
+    env.close()
+
+
+def test_every_task_is_registered_with_robosuite_and_gymnasium():
+    assert robosuite_tasks.available_tasks() == sorted(GYM_IDS)
+    for name, gym_id in GYM_IDS.items():
+        assert name in robosuite.ALL_ENVIRONMENTS
+        assert gym_id in gym.registry
+    assert "AssistiveEnv" not in robosuite.ALL_ENVIRONMENTS
+
+
+def test_unknown_task_lists_the_available_ones():
+    with pytest.raises(ValueError, match=r"Unknown assistive task 'Stir'.*\['Feed', 'Pour'\]"):
+        robosuite_tasks.AssistiveTaskEnv(task="Stir")
+
+
+def test_env_resets_and_steps_headless_with_lerobot_keys(task):
+    name, cfg, env = task
+    observation, info = env.reset(seed=3)
+    assert set(observation) == {"agent_pos", "environment_state"}
+    assert observation["agent_pos"].shape == (8,) and observation["agent_pos"].dtype == np.float32
+    assert observation["environment_state"].shape == (cfg.environment_state_dim,)
+    assert env.observation_space.contains(observation)
+    assert info["goal"].shape == (len(env.unwrapped.goal_names),) and info["task"]
+    assert env.unwrapped._max_episode_steps == 30
+    for step in range(30):
+        observation, reward, terminated, truncated, info = env.step(env.action_space.sample() * 0.1)
+        assert isinstance(info["is_success"], bool)
+        assert truncated == (step == 29) and not terminated
+    # The hidden goal is exposed in info only, never in the observation.
+    goal = info["goal"]
+    assert not any(np.allclose(value[: goal.size], goal) for value in observation.values())
+
+
+def test_reset_is_deterministic_for_a_seed(task):
+    _, _, env = task
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, size=(5, 8))
+
+    def rollout(seed):
+        observation, info = env.reset(seed=seed)
+        for action in actions:
+            observation, *_ = env.step(action)
+        return np.concatenate([observation["agent_pos"], observation["environment_state"], info["goal"]])
+
+    np.testing.assert_array_equal(rollout(11), rollout(11))
+    assert not np.array_equal(rollout(11), rollout(12))
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (np.zeros(7), r"shape \(8,\)"),
+        (np.zeros((2, 8)), r"shape \(8,\)"),
+        (np.r_[np.zeros(7), np.nan], "finite"),
+    ],
+)
+def test_bad_action_is_refused_and_leaves_the_simulation_untouched(task, action, message):
+    _, _, env = task
+    env.reset(seed=0)
+    before = env.unwrapped.task_env.sim.get_state().flatten().copy()
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    np.testing.assert_array_equal(env.unwrapped.task_env.sim.get_state().flatten(), before)
+
+
+def test_camera_observation_is_uint8_hwc():
+    env = RobosuiteFeedConfig(camera_name="agentview", image_size=64, episode_length=2).make_env()
+    observation, _ = env.reset(seed=0)
+    image = observation["pixels"]["agentview"]
+    assert image.shape == (64, 64, 3) and image.dtype == np.uint8 and image.std() > 0
+    env.close()
+
+
+def test_pour_refuses_too_few_balls():
+    with pytest.raises(ValueError, match="at least 20"):
+        robosuite.make("Pour", num_balls=10)
+
+
+POUR_NOT_RELIABLE = pytest.mark.xfail(
+    strict=True,
+    reason="PourDemonstrator does not land the balls in the bowl yet (see docs/robosuite_tasks.md)",
+)
+
+
+@pytest.mark.parametrize(
+    "config", [RobosuiteFeedConfig, pytest.param(RobosuitePourConfig, marks=POUR_NOT_RELIABLE)]
+)
+def test_demonstrator_succeeds_on_fixed_seeds(config):
+    cfg = config()
+    env, demonstrator = cfg.make_env(), cfg.make_demonstrator()
+    outcomes = []
+    for seed in (100, 101):
+        observation, info = env.reset(seed=seed)
+        spec = demonstrator.reset(env, observation, info, np.random.default_rng(seed))
+        assert spec.goal.shape == (len(demonstrator.goal_names),)
+        done = False
+        while not done:
+            observation, _, terminated, truncated, info = env.step(demonstrator.act(observation))
+            done = terminated or truncated
+        outcomes.append(info["is_success"])
+    env.close()
+    assert all(outcomes), outcomes
