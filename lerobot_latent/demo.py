@@ -94,7 +94,7 @@ def plot_sine(results: dict, env, path: Path) -> None:
     rng = np.random.default_rng(1)
     starts = [env.sample_initial_state(rng) for _ in range(200)]
     xs = wave.nearest_x(kinematics.end_effector(np.stack(starts), env.link_length))
-    states = [starts[int(np.argmin(np.abs(xs - x)))] for x in (-0.9, 0.0, 0.9)]
+    states = [starts[int(np.argmin(np.abs(xs - x)))] for x in (-0.6, 0.0, 0.6)]
     z_grid = np.linspace(-1, 1, 9)
     cvae = controller_of(results["cvae"])
 
@@ -126,8 +126,8 @@ def plot_sine(results: dict, env, path: Path) -> None:
     ax = axes[2]
     ax.plot(curve[:, 0], curve[:, 1], color="0.7", lw=2)
     for model, color in (("vae", "tab:orange"), ("cvae", "tab:blue")):
-        qs = rollout(controller_of(results[model]), states[1], 1.0, 30, dt)
-        for q in qs[::10]:
+        qs = rollout(controller_of(results[model]), states[1], 1.0, 20, dt)
+        for q in qs[::5]:
             draw_arms(ax, env, q, color=color, alpha=0.35)
         ee = kinematics.end_effector(qs, env.link_length)
         ax.plot(ee[:, 0], ee[:, 1], color=color, lw=2.5, label=MODEL_NAMES[model])

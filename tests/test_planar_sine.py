@@ -82,9 +82,10 @@ def test_demonstrator_moves_along_the_wave_and_stays_on_it():
         spec = demo.reset(env, obs, info, np.random.default_rng(seed))
         x0 = env.unwrapped.wave.nearest_x(kinematics.end_effector(obs["agent_pos"], 1.0))
         errors = []
-        for _ in range(20):
+        for step in range(20):
             obs, _, _, _, info = env.step(demo.act(obs))
             errors.append(info["task_error"])
-        x1 = env.unwrapped.wave.nearest_x(kinematics.end_effector(obs["agent_pos"], 1.0))
+            if step == 1:  # before any reversal at the wave's ends
+                x1 = env.unwrapped.wave.nearest_x(kinematics.end_effector(obs["agent_pos"], 1.0))
+                assert np.sign(x1 - x0) == spec.goal[0]  # moved in the demonstrated direction
         assert max(errors) < 0.01
-        assert np.sign(x1 - x0) == spec.goal[0]  # moved in the demonstrated direction

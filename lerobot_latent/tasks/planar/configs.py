@@ -60,7 +60,9 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
         posture_spread: Spread (rad) of the redundant postures that episodes start from.
         wave_amplitude: Amplitude of the sine wave.
         wave_wavelength: Wavelength of the sine wave.
-        wave_half_width: The wave spans x in [-half_width, half_width].
+        wave_half_width: The wave spans x in [-half_width, half_width]. The default stretch holds a
+            trough and a crest; over much longer stretches the joint-space direction that moves the
+            end effector along the wave turns by more than 90°, and learned latents fold (README).
         speed_min: Slowest mean demonstration speed along the wave (units/s).
         speed_max: Fastest mean demonstration speed along the wave (units/s).
     """
@@ -68,8 +70,8 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
     task: str = "PlanarSine-v0"
     posture_spread: float = 0.1
     wave_amplitude: float = 0.5
-    wave_wavelength: float = 2.0
-    wave_half_width: float = 1.5
+    wave_wavelength: float = 3.0
+    wave_half_width: float = 1.0
     speed_min: float = 0.2
     speed_max: float = 0.6
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))

@@ -18,10 +18,10 @@ class SineWave:
     """The curve `y = offset + amplitude·sin(2π x / wavelength)` for `x_min ≤ x ≤ x_max`."""
 
     amplitude: float = 0.5
-    wavelength: float = 2.0
+    wavelength: float = 3.0
     offset: float = 3.0
-    x_min: float = -1.5
-    x_max: float = 1.5
+    x_min: float = -1.0
+    x_max: float = 1.0
 
     def point(self, x: np.ndarray | float) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
@@ -84,8 +84,8 @@ class PlanarSineEnv(PlanarArmEnv):
     def __init__(
         self,
         amplitude: float = 0.5,
-        wavelength: float = 2.0,
-        half_width: float = 1.5,
+        wavelength: float = 3.0,
+        half_width: float = 1.0,
         posture_spread: float = 0.1,
         **arm_kwargs: Any,
     ):
