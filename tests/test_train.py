@@ -94,21 +94,25 @@ def test_existing_output_dir_is_not_overwritten(tmp_path, sine_dataset):
     assert result.returncode != 0 and "already exists" in result.stderr
 
 
-def test_dataset_without_action_is_refused(tmp_path):
-    root = tmp_path / "no_action"
+@pytest.mark.parametrize(
+    "present,missing",
+    [("observation.state", "no 'action' feature"), ("action", "conditions on ['observation.state']")],
+)
+def test_dataset_without_state_or_action_is_refused(tmp_path, present, missing):
+    root = tmp_path / "partial"
     ds = LeRobotDataset.create(
-        "local/no_action",
+        "local/partial",
         fps=10,
         root=root,
         use_videos=False,
-        features={"observation.state": {"dtype": "float32", "shape": (5,), "names": None}},
+        features={present: {"dtype": "float32", "shape": (5,), "names": None}},
     )
     for _ in range(3):
-        ds.add_frame({"observation.state": np.zeros(5, dtype=np.float32), "task": "idle"})
+        ds.add_frame({present: np.zeros(5, dtype=np.float32), "task": "idle"})
     ds.save_episode()
     ds.finalize()
-    result = run(["--dataset.repo_id=local/no_action", f"--dataset.root={root}", "--steps=1"])
-    assert result.returncode != 0 and "no 'action' feature" in result.stderr
+    result = run(["--dataset.repo_id=local/partial", f"--dataset.root={root}", "--steps=1"])
+    assert result.returncode != 0 and missing in result.stderr
 
 
 def test_checkpoint_with_other_feature_shapes_is_refused(tmp_path, cae_checkpoint):
@@ -193,3 +197,45 @@ def test_config_file_with_overrides(tmp_path, sine_dataset):
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "out" / "train_metrics.json").read_text())
     assert metrics["model"] == "cvae" and metrics["steps"] == 30
+
+
+class FakeHub:
+    """Stands in for `huggingface_hub.HfApi` (no network in tests)."""
+
+    uploads: list = []
+
+    def __init__(self, fail: bool = False):
+        self.fail = fail
+
+    def create_repo(self, repo_id, private=None, exist_ok=False):
+        if self.fail:
+            raise ConnectionError("Hub unreachable")
+        return type("Repo", (), {"repo_id": repo_id})()
+
+    def upload_folder(self, repo_id, folder_path, **kwargs):
+        FakeHub.uploads.append({p.name: p.read_text() for p in folder_path.iterdir() if p.suffix == ".md"})
+        return type("Info", (), {"repo_url": type("Url", (), {"url": f"https://hub/{repo_id}"})()})()
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_push_uploads_checkpoint_with_model_card_or_explains(
+    monkeypatch, capsys, tmp_path, sine_dataset, fail
+):
+    from lerobot_latent.training import train as train_module
+
+    monkeypatch.setattr(train_module, "HfApi", lambda: FakeHub(fail=fail))
+    config = LatentActionConfig(model="cae", repo_id="me/sine_cae", push_to_hub=True)
+    result = train_latent_policy(config, sine_dataset, steps=5, progress=False)
+    cfg = train_module.FastTrainConfig(
+        dataset=train_module.DatasetConfig(repo_id="local/planar_sine"), policy=config
+    )
+    checkpoint = train_module.save_run(result, tmp_path / "run", cfg)
+    FakeHub.uploads.clear()
+    train_module.push_run(result, checkpoint, "local/planar_sine")
+    out = capsys.readouterr().out
+    assert (checkpoint / "model.safetensors").exists()
+    if fail:
+        assert "Could not push" in out and "huggingface-cli upload me/sine_cae" in out
+    else:
+        card = FakeHub.uploads[0]["README.md"]
+        assert "cAE" in card and "local/planar_sine" in card and "move the end effector" in card
