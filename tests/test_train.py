@@ -3,6 +3,8 @@
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import get_policy_class
 
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.training import train as train_cli
 from lerobot_latent.training.data import split_by_episode
 from lerobot_latent.training.trainer import train_latent_policy
 from tests.conftest import record_sine
@@ -18,21 +21,36 @@ from tests.conftest import record_sine
 TRAIN = [sys.executable, "-m", "lerobot_latent.training.train"]
 
 
-def run(args):
-    return subprocess.run([*TRAIN, *args], capture_output=True, text=True)
+@dataclass
+class Outcome:
+    returncode: int
+    stderr: str
+
+
+def run(args: list[str]) -> Outcome:
+    """Run `lerobot-latent-train` in this process (imports once); errors come back as the CLI shows them."""
+    with mock.patch.object(sys, "argv", ["lerobot-latent-train", *args]):
+        try:
+            train_cli.main()
+        except Exception as error:  # the CLI's error surfaces as the exception's message
+            return Outcome(1, f"{type(error).__name__}: {error}")
+    return Outcome(0, "")
 
 
 def test_cli_writes_lerobot_layout_and_metrics(tmp_path, sine_dataset):
     out = tmp_path / "run"
-    result = run(
+    result = subprocess.run(
         [
+            *TRAIN,
             "--dataset.repo_id=local/planar_sine",
             f"--dataset.root={sine_dataset.root}",
             "--policy.model=cvae",
             "--steps=200",
             "--batch_size=64",
             f"--output_dir={out}",
-        ]
+        ],
+        capture_output=True,
+        text=True,
     )
     assert result.returncode == 0, result.stderr
     files = {p.name for p in (out / "pretrained_model").iterdir()}
