@@ -7,6 +7,7 @@ the gripper button, which stays closed on the held tool.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -85,34 +86,27 @@ class FeedDemonstrator(Demonstrator):
         return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)
 
 
-def _wrist_pivot(env: AssistiveEnv, lip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Anchor and axis of the wrist's pitch joint (joint 6), the axis oriented so that a positive turn
-    lowers `lip`."""
-    joint_id = env.sim.model.joint_name2id(env.robots[0].robot_joints[5])
-    anchor, axis = np.array(env.sim.data.xanchor[joint_id]), np.array(env.sim.data.xaxis[joint_id])
-    if np.cross(axis, lip - anchor)[2] > 0:
-        axis = -axis
-    return anchor, axis
-
-
 class PourDemonstrator(Demonstrator):
-    """Carries the cup level until it is above the bowl, turns the wrist to tilt it until the requested
+    """Carries the cup level until its lip is above the bowl, tilts it about the lip until the requested
     share of the balls has left, then straightens it and holds still.
 
-    The carry is a randomly bent, warped minimum-jerk reach of the hand (see `FeedDemonstrator`) to a
-    random pouring point: one where the cup's lip is above the bowl once tilted by `nominal_tilt`. The
-    tilt turns the hand about the wrist's pitch axis, which the arm does with its wrist joint alone; the
-    tilt and straightening speeds are random too.
-    Tilting stops `lead` balls before the requested count, because balls keep leaving while the cup
-    straightens.
+    The carry is a randomly bent, warped minimum-jerk reach (see `FeedDemonstrator`) that brings the lip
+    to a random pouring point above the bowl. The cup tilts briskly up to `approach_tilt`, then slowly;
+    when the first ball leaves it eases back by `backoff` and tilts on slowly while the balls flow. The
+    three speeds (tilt, pour, straighten) are random. It straightens once the balls out, plus those the
+    current outflow will add while it turns back (`anticipation` steps), reach the requested count less
+    `lead`.
 
     Args:
         carry_range: Range of the carry duration, s.
         pour_height_range: Range of the lip's height above the bowl's rim while pouring, m.
-        tilt_speed_range: Range of the tilting speed, rad/s.
+        tilt_speed_range: Range of the tilting speed until the first ball leaves, rad/s.
+        pour_speed_range: Range of the (slower) tilting speed while the balls flow out, rad/s.
         straighten_speed_range: Range of the straightening speed, rad/s.
-        nominal_tilt: Tilt at which the lip is planned to be above the bowl's center, rad.
+        approach_tilt: Tilt after which the cup tilts slowly even before the first ball leaves, rad.
         max_tilt: Largest tilt, rad.
+        backoff: How far the tilt eases back when the first ball leaves, rad.
+        anticipation: Control steps of the current outflow expected while the cup turns back.
         lead: Balls still to leave when the straightening starts.
     """
 
@@ -120,73 +114,78 @@ class PourDemonstrator(Demonstrator):
 
     def __init__(
         self,
-        carry_range: tuple[float, float] = (1.8, 2.6),
-        pour_height_range: tuple[float, float] = (0.06, 0.09),
-        tilt_speed_range: tuple[float, float] = (0.5, 0.8),
-        straighten_speed_range: tuple[float, float] = (1.0, 1.5),
-        nominal_tilt: float = 1.0,
-        max_tilt: float = 1.4,
-        lead: float = 1.0,
+        carry_range: tuple[float, float] = (1.5, 2.2),
+        pour_height_range: tuple[float, float] = (0.03, 0.06),
+        tilt_speed_range: tuple[float, float] = (0.4, 0.7),
+        pour_speed_range: tuple[float, float] = (0.08, 0.14),
+        straighten_speed_range: tuple[float, float] = (0.8, 1.2),
+        approach_tilt: float = 0.75,
+        max_tilt: float = 1.6,
+        backoff: float = 0.04,
+        anticipation: float = 3.0,
+        lead: float = 0.5,
     ):
         self.carry_range = carry_range
         self.pour_height_range = pour_height_range
         self.tilt_speed_range = tilt_speed_range
+        self.pour_speed_range = pour_speed_range
         self.straighten_speed_range = straighten_speed_range
-        self.nominal_tilt = nominal_tilt
+        self.approach_tilt = approach_tilt
         self.max_tilt = max_tilt
+        self.backoff = backoff
+        self.anticipation = anticipation
         self.lead = lead
 
     def reset(
         self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
     ) -> EpisodeSpec:
         self.env = _task_env(env, Pour)
-        self.tracker = PoseTracker(self.env.grip_site, self.env.home_qpos, self.env.max_joint_velocity)
-        start, self.level = self.env.site_pose(self.env.grip_site)
-        lip = self.env.site_pose(self.env.lip_site)[0]
-        anchor, axis = _wrist_pivot(self.env, lip)
-        # Where the lip ends up, relative to the hand, after turning the wrist by the nominal tilt.
-        lip_offset = anchor - start + Rotation.from_rotvec(self.nominal_tilt * axis).apply(lip - anchor)
-        lip_target = self.env.bowl_position() + [
+        self.tracker = PoseTracker(self.env.lip_site, self.env.home_qpos, self.env.max_joint_velocity)
+        start, self.level = self.env.site_pose(self.env.lip_site)
+        end = self.env.bowl_position() + [
             *rng.uniform(-0.015, 0.015, size=2),
             BOWL_HEIGHT + rng.uniform(*self.pour_height_range),
         ]
-        end = lip_target - lip_offset
         via = (start + end) / 2 + [*rng.normal(0.0, 0.02, size=2), rng.uniform(0.0, 0.05)]
         self.carry = Reach(start, via, end, rng.uniform(*self.carry_range), rng.uniform(-0.3, 0.3))
+        # The lip faces away from the hand: tilting it down turns the cup about the horizontal axis
+        # perpendicular to that direction.
+        forward = (start - self.env.cup_pose()[0])[:2]
+        self.axis = np.cross([0.0, 0.0, 1.0], [*(forward / np.linalg.norm(forward)), 0.0])
         self.tilt_speed = rng.uniform(*self.tilt_speed_range)
+        self.pour_speed = rng.uniform(*self.pour_speed_range)
         self.straighten_speed = rng.uniform(*self.straighten_speed_range)
         self.target_out = self.env.fraction * self.env.num_balls - self.lead
-        self.tilt, self.straightening, self.pivot = 0.0, False, None
+        self.tilt, self.straightening, self.flowing = 0.0, False, False
+        self.history: deque[int] = deque(maxlen=5)
         self.t = 0.0
         self.dt = self.env.control_timestep
         return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        if self.t < self.carry.duration:
-            position = self.carry.position(self.t)
-            velocity = (self.carry.position(self.t + self.dt) - position) / self.dt
-            q_dot = self.tracker.joint_velocity(self.env, position, self.level, velocity)
-        else:
-            q_dot = self._pour()
-        self.t += self.dt
-        return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)
-
-    def _pour(self) -> np.ndarray:
-        """Turn the cup about the wrist's pitch axis (frozen where the carry ended) and back."""
-        if self.pivot is None:
-            hand = self.carry.end
-            self.pivot = (*_wrist_pivot(self.env, self.env.site_pose(self.env.lip_site)[0]), hand)
-        anchor, axis, hand = self.pivot
-        balls_out = self.env.num_balls - self.env.ball_counts()[0]
-        self.straightening = self.straightening or balls_out >= self.target_out
-        if self.straightening:
-            rate = -min(self.straighten_speed, self.tilt / self.dt)
-        else:
-            rate = min(self.tilt_speed, (self.max_tilt - self.tilt) / self.dt)
+        position = self.carry.position(self.t)
+        velocity = (self.carry.position(self.t + self.dt) - position) / self.dt
+        rate = 0.0
+        if self.t >= self.carry.duration:
+            balls_out = self.env.num_balls - self.env.ball_counts()[0]
+            self.history.append(balls_out)
+            # Anticipate the balls that leave while the cup turns back, from the recent outflow.
+            flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
+            expected = balls_out + self.anticipation * flow
+            self.straightening = self.straightening or expected >= self.target_out
+            if self.straightening:
+                rate = -min(self.straighten_speed, self.tilt / self.dt)
+            elif balls_out == 0:
+                speed = self.tilt_speed if self.tilt < self.approach_tilt else self.pour_speed
+                rate = min(speed, (self.max_tilt - self.tilt) / self.dt)
+            elif not self.flowing:
+                # The pile starts to slide: ease back a little, then tilt on slowly to meter the flow.
+                self.flowing = True
+                rate = -self.backoff / self.dt
+            else:
+                rate = min(self.pour_speed, (self.max_tilt - self.tilt) / self.dt)
         self.tilt += rate * self.dt
-        turn = Rotation.from_rotvec(self.tilt * axis)
-        position = anchor + turn.apply(hand - anchor)
-        velocity = rate * np.cross(axis, position - anchor)
-        return self.tracker.joint_velocity(
-            self.env, position, turn.as_matrix() @ self.level, velocity, rate * axis
-        )
+        self.t += self.dt
+        rotation = Rotation.from_rotvec(self.tilt * self.axis).as_matrix() @ self.level
+        q_dot = self.tracker.joint_velocity(self.env, position, rotation, velocity, rate * self.axis)
+        return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)

@@ -21,6 +21,18 @@ def set_collision_bits(obj: MujocoObject, contype: int, conaffinity: int) -> Non
         geom.set("conaffinity", str(conaffinity))
 
 
+def quat_multiply_wxyz(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    """Hamilton product of two (w, x, y, z) quaternions: the rotation `a` followed, in its frame, by `b`."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return (
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+
+
 def set_condim(obj: MujocoObject, condim: int) -> None:
     """Set the contact dimensionality of all the object's collision geoms (1: frictionless)."""
     for geom in obj.get_obj().iter("geom"):
@@ -96,6 +108,8 @@ class VesselObject(CompositeObject):
         handle_gap: Distance from the outer wall to the handle's grip bar (0: no handle).
         handle_half_width: Half-thickness of the grip bar across the handle, m.
         handle_height: Height of the grip bar's center above the origin, m.
+        flare: Outward lean of the walls, rad (0: a cylinder; > 0: a cup that widens to the rim).
+        friction: Sliding friction coefficient of the surfaces.
         joints: Joints of the object (`None` for one fixed in place or attached to the robot).
     """
 
@@ -111,9 +125,12 @@ class VesselObject(CompositeObject):
         handle_gap: float = 0.0,
         handle_half_width: float = 0.006,
         handle_height: float = 0.0,
+        flare: float = 0.0,
+        friction: float = 0.5,
         joints: list | None = None,
     ):
         self.inner_radius = inner_radius
+        self.flare = flare
         self.outer_radius = inner_radius + wall
         self.height = height
         args: dict = {}
@@ -128,19 +145,26 @@ class VesselObject(CompositeObject):
                 geom_names=gname,
                 geom_rgbas=rgba,
                 geom_materials=None,
-                geom_frictions=(0.5, 0.005, 0.0001),
+                geom_frictions=(friction, 0.005, 0.0001),
                 geom_condims=3,
                 obj_types=obj_type,
             )
 
         outer = inner_radius + wall
         add("cylinder", "bottom", (outer, wall / 2), (0.0, 0.0, wall / 2))
-        half_width = outer * np.tan(np.pi / n_walls)
+        top_outer = outer + height * np.tan(flare)
+        half_width = top_outer * np.tan(np.pi / n_walls)
+        half_length = height / (2 * np.cos(flare))
         for i in range(n_walls):
             angle = 2 * np.pi * i / n_walls
-            center = (inner_radius + wall / 2) * np.array([np.cos(angle), np.sin(angle)])
-            quat = (np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2))
-            add("box", f"wall{i}", (wall / 2, half_width, height / 2), (*center, height / 2), quat)
+            radius = inner_radius + wall / 2 + height / 2 * np.tan(flare)
+            center = radius * np.array([np.cos(angle), np.sin(angle)])
+            # Turn about z to the wall's azimuth, then lean its top outwards by `flare`.
+            quat = quat_multiply_wxyz(
+                (np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)),
+                (np.cos(flare / 2), 0.0, np.sin(flare / 2), 0.0),
+            )
+            add("box", f"wall{i}", (wall / 2, half_width, half_length), (*center, height / 2), quat)
         if handle_gap > 0:
             bar_x = -(outer + handle_gap)
             add(
@@ -162,6 +186,13 @@ class VesselObject(CompositeObject):
             locations_relative_to_center=True,
             joints=joints,
             density=density,
-            sites=[{"name": "lip", "pos": f"{outer} 0 {height}", "size": "0.003", "rgba": "1 0 0 0"}],
+            sites=[
+                {
+                    "name": "lip",
+                    "pos": f"{outer + height * np.tan(flare)} 0 {height}",
+                    "size": "0.003",
+                    "rgba": "1 0 0 0",
+                }
+            ],
             **args,
         )

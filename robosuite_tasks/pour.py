@@ -11,10 +11,12 @@ from robosuite.utils.observables import Observable, sensor
 from robosuite_tasks.assistive_env import AssistiveEnv
 from robosuite_tasks.models import BALL_BITS, VESSEL_BITS, VesselObject, set_collision_bits, set_condim
 
-CUP_INNER_RADIUS, CUP_HEIGHT, CUP_HANDLE_GAP, CUP_HANDLE_HEIGHT = 0.03, 0.055, 0.025, 0.035
+CUP_INNER_RADIUS, CUP_HEIGHT, CUP_HANDLE_GAP, CUP_HANDLE_HEIGHT = 0.025, 0.065, 0.025, 0.035
 BOWL_INNER_RADIUS, BOWL_HEIGHT = 0.075, 0.05
+CUP_FLARE = np.radians(35)  # the cup widens to its rim, so balls slide out well before it is horizontal
 CUP_BOTTOM = 0.004  # thickness of the cup's bottom (VesselObject's default wall)
 BALL_SPACING = 1.05  # gap factor between the balls' initial lattice sites
+SETTLE_TIME = 0.3  # s of simulation that lets the initial stack of balls settle
 SLIDE_AXES = (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1"))
 #: Fractions that have a name in task strings ("pour half of the cup into the bowl").
 FRACTION_WORDS = {
@@ -44,7 +46,7 @@ class Pour(AssistiveEnv):
     fraction is at most `spill_tolerance`; `info` reports both fractions and the error.
 
     Args:
-        num_balls: Balls in the cup at the start (at least 20; they start stacked in layers of 7).
+        num_balls: Balls in the cup at the start (at least 20; they start stacked in rings of 6).
         ball_radius: Radius of the balls, m.
         fraction_range: Range of the requested fraction.
         target_x_range: Range of the bowl's x on the table, m.
@@ -58,14 +60,14 @@ class Pour(AssistiveEnv):
     #: The hand points down, the fingers along the world y axis; the cup hangs in front of the hand.
     home_qpos = np.array([0.1748, 0.1196, 0.1037, -2.6403, -0.0331, 2.759, 1.0944])
     goal_names = ("target_x", "target_y", "fraction")
-    balls_per_layer = 7
+    balls_per_layer = 6
 
     def __init__(
         self,
         num_balls: int = 21,
         ball_radius: float = 0.0075,
         fraction_range: tuple[float, float] = (0.25, 0.75),
-        target_x_range: tuple[float, float] = (0.0, 0.15),
+        target_x_range: tuple[float, float] = (-0.12, 0.0),
         target_y_range: tuple[float, float] = (-0.2, 0.1),
         pour_tolerance: float = 0.1,
         spill_tolerance: float = 0.1,
@@ -75,12 +77,12 @@ class Pour(AssistiveEnv):
         layers = int(np.ceil(num_balls / self.balls_per_layer))
         if num_balls < 20:
             raise ValueError(f"num_balls must be at least 20 (the liquid proxy), got {num_balls}.")
-        spacing = BALL_SPACING * 2 * ball_radius
-        ring_fits = spacing + ball_radius <= CUP_INNER_RADIUS
+        ring, layer_height = self.lattice(ball_radius)
+        ring_fits = ring + ball_radius <= CUP_INNER_RADIUS
         if not (
             ball_radius > 0
             and ring_fits
-            and CUP_BOTTOM + 2 * ball_radius + (layers - 1) * spacing <= CUP_HEIGHT
+            and CUP_BOTTOM + 2 * ball_radius + (layers - 1) * layer_height <= CUP_HEIGHT
         ):
             raise ValueError(
                 f"{num_balls} balls of radius {ball_radius} do not fit the cup (inner radius "
@@ -109,6 +111,7 @@ class Pour(AssistiveEnv):
             rgba=(0.75, 0.85, 0.95, 0.45),
             handle_gap=CUP_HANDLE_GAP,
             handle_height=CUP_HANDLE_HEIGHT,
+            flare=CUP_FLARE,
         )
         set_collision_bits(self.cup, VESSEL_BITS, VESSEL_BITS)
         set_condim(self.cup, 1)
@@ -165,17 +168,39 @@ class Pour(AssistiveEnv):
         self.fraction = float(self.rng.uniform(*self.fraction_range))
         self.sim.forward()
         cup_position, cup_rotation = self.cup_pose()
-        spacing = BALL_SPACING * 2 * self.ball_radius
-        ring = [np.zeros(2)] + [
-            spacing * np.array([np.cos(a), np.sin(a)]) for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)
-        ]
+        ring, layer_height = self.lattice(self.ball_radius)
+        n = self.balls_per_layer
         for i, ball in enumerate(self.balls):
-            layer, slot = divmod(i, self.balls_per_layer)
+            layer, slot = divmod(i, n)
+            angle = 2 * np.pi * slot / n + layer * np.pi / n
             jitter = self.rng.uniform(-0.1, 0.1, size=2) * self.ball_radius
-            local = [*(ring[slot] + jitter), CUP_BOTTOM + self.ball_radius + layer * spacing]
+            xy = ring * np.array([np.cos(angle), np.sin(angle)]) + jitter
+            local = [*xy, CUP_BOTTOM + self.ball_radius + layer * layer_height]
             position = cup_position + cup_rotation @ local
             for joint, coordinate in zip(ball.joints, position, strict=True):
                 self.sim.data.set_joint_qpos(joint, coordinate)
+        self._settle_balls()
+
+    def _settle_balls(self) -> None:
+        """Let the stacked balls settle into the cup while the arm is held at its reset pose."""
+        qpos = np.array(self.sim.data.qpos)
+        robot = np.concatenate([self.arm_qpos_indexes, self.finger_qpos_indexes])
+        for _ in range(int(SETTLE_TIME / self.model_timestep)):
+            self.sim.step()
+            self.sim.data.qpos[robot] = qpos[robot]
+            self.sim.data.qvel[self.arm_qvel_indexes] = 0.0
+        self.sim.data.qvel[:] = 0.0
+        self.sim.forward()
+
+    @classmethod
+    def lattice(cls, ball_radius: float) -> tuple[float, float]:
+        """Initial ball stacking: rings of `balls_per_layer` balls, each ring turned by half a slot so that
+        it nests in the one below. Returns the ring radius and the height between rings."""
+        spacing = BALL_SPACING * 2 * ball_radius
+        n = cls.balls_per_layer
+        ring = spacing / (2 * np.sin(np.pi / n))
+        offset = 2 * ring * np.sin(np.pi / (2 * n))  # horizontal distance to the nearest ball below
+        return ring, float(np.sqrt(spacing**2 - offset**2))
 
     def cup_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position of the cup's origin (bottom center) and its rotation matrix."""
@@ -193,10 +218,9 @@ class Pour(AssistiveEnv):
         balls = self.sim.data.body_xpos[self.ball_body_ids]
         cup_position, cup_rotation = self.cup_pose()
         local = (balls - cup_position) @ cup_rotation
+        radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT)
         in_cup = (
-            (np.linalg.norm(local[:, :2], axis=1) < CUP_INNER_RADIUS)
-            & (local[:, 2] > 0)
-            & (local[:, 2] < CUP_HEIGHT)
+            (np.linalg.norm(local[:, :2], axis=1) < radius) & (local[:, 2] > 0) & (local[:, 2] < CUP_HEIGHT)
         )
         relative = balls - self.bowl_position()
         in_bowl = (np.linalg.norm(relative[:, :2], axis=1) < BOWL_INNER_RADIUS) & (

@@ -1,0 +1,57 @@
+"""Write one agentview PNG per robosuite task, mid-demonstration, to look at the scenes.
+
+PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/render_tasks.py [--output_dir outputs/tasks]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+os.environ.setdefault("PYNPUT_BACKEND", "dummy")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+import robosuite_tasks  # noqa: E402, F401
+from robosuite_tasks.configs import RobosuiteFeedConfig, RobosuitePourConfig, RobosuiteTaskConfig  # noqa: E402
+
+#: Task config, and the fraction of the episode after which the frame is taken.
+TASKS: dict[str, tuple[type[RobosuiteTaskConfig], float]] = {
+    "robosuite_feed": (RobosuiteFeedConfig, 0.3),
+    "robosuite_pour": (RobosuitePourConfig, 0.45),
+}
+
+
+def render_task(cfg: RobosuiteTaskConfig, moment: float, seed: int) -> np.ndarray:
+    """The agentview image after `moment × episode_length` demonstration steps."""
+    env = cfg.make_env(render_mode="rgb_array")
+    demonstrator = cfg.make_demonstrator()
+    observation, info = env.reset(seed=seed)
+    demonstrator.reset(env, observation, info, np.random.default_rng(seed))
+    for _ in range(int(moment * cfg.episode_length)):
+        observation, *_ = env.step(demonstrator.act(observation))
+    image = env.render()
+    env.close()
+    return image
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output_dir", type=Path, default=Path("outputs/tasks"))
+    parser.add_argument("--size", type=int, default=512, help="image height and width, pixels")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    args.output_dir.mkdir(parents=True, exist_ok=True)
+    for name, (config, moment) in tqdm(TASKS.items(), desc="render", unit="task"):
+        image = render_task(config(image_size=args.size), moment, args.seed)
+        path = args.output_dir / f"{name}.png"
+        Image.fromarray(image).save(path)
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
