@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import shutil
 import traceback
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
+import torch
 from lerobot.datasets.aggregate import aggregate_datasets
 
 from lerobot_latent.recording.episodes import attempt_seeds, record_shard
@@ -17,6 +20,25 @@ from lerobot_latent.tasks.base import LatentTaskConfig
 
 #: multiprocessing context of the workers: MuJoCo's GL contexts and torch do not survive a fork.
 CONTEXT = mp.get_context("spawn")
+#: Thread pools a worker would otherwise size to every core, oversubscribing them K times over.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def single_threaded_children():
+    """Processes started within the block run their numeric libraries on one thread each (unless the
+    user set these variables); the parent's environment is restored afterwards."""
+    previous = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+    try:
+        yield
+    finally:
+        for name, value in previous.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def split(total: int, parts: int) -> list[int]:
@@ -44,6 +66,7 @@ def _worker(
 ) -> None:
     """One shard's recording; reports every attempt, then `("done", worker, saved, attempts)` or an error."""
     try:
+        torch.set_num_threads(1)
         with stop_on_signals(stop):
             saved, attempts = record_shard(
                 env_cfg,
@@ -102,8 +125,9 @@ def record_parallel(
             zip(split(num_episodes, num_workers), split(max_attempts, num_workers), strict=True)
         )
     ]
-    for process in processes:
-        process.start()
+    with single_threaded_children():
+        for process in processes:
+            process.start()
     results: dict[int, tuple[int, int]] = {}
     errors: list[str] = []
     while len(results) + len(errors) < num_workers:
