@@ -40,7 +40,7 @@ def shoot(
     error: Callable[[Tensor, Tensor], Tensor],
     dt: float,
     iterations: int = 100,
-    lr: float = 0.1,
+    lr: float = 0.3,
     seed: int = 0,
 ) -> np.ndarray:
     """Minimum of `error(q_K, goal)` over latent sequences `z_1..z_K`, `|z| ≤ latent_range`, per pair.

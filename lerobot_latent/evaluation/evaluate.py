@@ -26,6 +26,7 @@ class EvalSettings:
         control_min_gap: Fewest demonstration steps between start and goal.
         control_max_gap: Most demonstration steps between start and goal; a pair may act for twice its gap.
         control_iterations: Adam iterations of the latent search.
+        control_lr: Adam learning rate of the latent search.
         consistency_states: States along the task at which the latent grid is applied.
         consistency_grid: Latent values in `[-1, 1]` applied at each state.
         disentanglement_states: States at which the latent axes' end-effector motions are compared.
@@ -36,7 +37,8 @@ class EvalSettings:
     control_pairs: int = 1000
     control_min_gap: int = 5
     control_max_gap: int = 20
-    control_iterations: int = 40
+    control_iterations: int = 100
+    control_lr: float = 0.3
     consistency_states: int = 25
     consistency_grid: int = 21
     disentanglement_states: int = 25
@@ -71,6 +73,7 @@ def controllability(
         error=lambda q, goal: task.control_error(env, q, goal),
         dt=env.dt,
         iterations=s.control_iterations,
+        lr=s.control_lr,
     )
     return float(errors.mean())
 

@@ -57,6 +57,7 @@ class ReproduceConfig:
         kl_weight: KL weight of VAE and cVAE.
         control_pairs: (start, goal) pairs of the controllability search per model.
         control_iterations: Adam iterations of the controllability search.
+        control_lr: Adam learning rate of the controllability search.
         workers: Parallel processes (one torch thread each).
         quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
@@ -74,7 +75,8 @@ class ReproduceConfig:
     num_layers: int = 3
     kl_weight: float = 0.01
     control_pairs: int = 1000
-    control_iterations: int = 40
+    control_iterations: int = 100
+    control_lr: float = 0.3
     workers: int = 2
     quick: bool = False
     overwrite: bool = False
@@ -113,7 +115,9 @@ def prepare_output_dir(cfg: ReproduceConfig) -> Path:
 def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     """Every (task, model, seed); neural models first so the cheap PCA fits fill the gaps at the end."""
     train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
-    evaluation = EvalSettings(control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations)
+    evaluation = EvalSettings(
+        control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
+    )
     jobs = [
         Job(
             task=task,
