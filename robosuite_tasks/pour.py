@@ -40,7 +40,7 @@ class Pour(AssistiveEnv):
     The cup hangs in front of the hand and pours over its front rim (the `lip` site).
 
     The hidden goal is continuous: where the bowl stands (x, y) and which fraction of the balls to pour
-    into it. A ball counts as *in the cup* while its center is inside the cup's cylinder, as *poured*
+    into it. A ball counts as *in the cup* while its center is inside the cup, as *poured*
     once it is inside the bowl, and as *spilled* otherwise (falling balls included). The episode is a
     success while the poured fraction is within `pour_tolerance` of the requested one and the spilled
     fraction is at most `spill_tolerance`; `info` reports both fractions and the error.

@@ -102,7 +102,7 @@ def test_pour_refuses_too_few_balls():
 
 POUR_NOT_RELIABLE = pytest.mark.xfail(
     strict=True,
-    reason="PourDemonstrator does not land the balls in the bowl yet (see docs/robosuite_tasks.md)",
+    reason="PourDemonstrator meets the pour tolerance in ~61% of fresh episodes (docs/robosuite_tasks.md)",
 )
 
 
