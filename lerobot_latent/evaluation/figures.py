@@ -76,7 +76,7 @@ def sine_figure(output_dir: Path, env, states: np.ndarray) -> plt.Figure:
         progress = task.progress(env, q, one_step(cvae, grid[:, None], q, env.dt))
         axes[1].plot(grid, progress, "-o", ms=3, label=f"x = {coordinate[pick]:.2f}")
     _frame(axes[0], env, "cVAE: effect of z at three states (5 steps; yellow = +1)")
-    axes[1].set(xlabel="z", ylabel="signed distance along the wave", title="cVAE: one step vs z")
+    axes[1].set(xlabel="z", ylabel="distance moved × (+1 if rightwards)", title="cVAE: one step vs z")
     axes[1].legend(fontsize=8)
     start = states[picks[0]]
     for ax, model in zip(axes[2:], ("vae", "cvae"), strict=True):
