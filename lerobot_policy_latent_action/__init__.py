@@ -6,7 +6,6 @@ module of exactly that name. Importing this module registers `--policy.type=late
 """
 
 import lerobot_latent.tasks  # noqa: F401
-import robosuite_tasks.configs  # noqa: F401  (registers --env.type=robosuite_*, without importing robosuite)
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 
 __all__ = ["LatentActionConfig", "LatentActionPolicy"]

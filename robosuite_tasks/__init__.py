@@ -1,8 +1,9 @@
 """Assistive robosuite tasks after Losey et al. (ICRA 2020): feeding and pouring with a Panda.
 
 Importing this package registers every task with robosuite (`robosuite.make("Feed")`) and with
-gymnasium (`gymnasium.make("robosuite_tasks/Feed-v0")`), and the `--env.type=robosuite_*` configs with
-LeRobot. Without a display it defaults to headless rendering (`MUJOCO_GL=egl`, `PYNPUT_BACKEND=dummy`).
+gymnasium (`gymnasium.make("robosuite_tasks/Feed-v0")`). The LeRobot `--env.type=robosuite_*` configs
+live in `lerobot_latent.tasks.robosuite`, which does not import robosuite. Without a display it defaults
+to headless rendering (`MUJOCO_GL=egl`, `PYNPUT_BACKEND=dummy`).
 """
 
 import os
@@ -13,15 +14,12 @@ if not os.environ.get("DISPLAY"):
 
 import gymnasium as gym  # noqa: E402
 
-from robosuite_tasks.configs import (  # noqa: E402
-    GYM_IDS,
-    RobosuiteFeedConfig,
-    RobosuitePourConfig,
-    RobosuiteTaskConfig,
-)
 from robosuite_tasks.feed import Feed  # noqa: E402
 from robosuite_tasks.gym_env import AssistiveTaskEnv, available_tasks  # noqa: E402
 from robosuite_tasks.pour import Pour  # noqa: E402
+
+#: robosuite task name -> gymnasium id.
+GYM_IDS = {"Feed": "robosuite_tasks/Feed-v0", "Pour": "robosuite_tasks/Pour-v0"}
 
 for _task, _gym_id in GYM_IDS.items():
     if _gym_id not in gym.registry:
@@ -29,12 +27,4 @@ for _task, _gym_id in GYM_IDS.items():
             id=_gym_id, entry_point="robosuite_tasks.gym_env:AssistiveTaskEnv", kwargs={"task": _task}
         )
 
-__all__ = [
-    "AssistiveTaskEnv",
-    "Feed",
-    "Pour",
-    "RobosuiteFeedConfig",
-    "RobosuitePourConfig",
-    "RobosuiteTaskConfig",
-    "available_tasks",
-]
+__all__ = ["GYM_IDS", "AssistiveTaskEnv", "Feed", "Pour", "available_tasks"]

@@ -22,8 +22,8 @@ from tqdm import tqdm  # noqa: E402
 
 import robosuite_tasks  # noqa: E402, F401  (registers Feed and Pour)
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
+from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
 from robosuite_tasks.assistive_env import joint_velocity_controller_config  # noqa: E402
-from robosuite_tasks.configs import RobosuiteFeedConfig  # noqa: E402
 
 
 def step_rate(name: str, steps: int) -> float:

@@ -17,7 +17,7 @@ from PIL import Image  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import robosuite_tasks  # noqa: E402, F401
-from robosuite_tasks.configs import RobosuiteFeedConfig, RobosuitePourConfig, RobosuiteTaskConfig  # noqa: E402
+from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig, RobosuitePourConfig, RobosuiteTaskConfig  # noqa: E402
 
 #: Task config, and the fraction of the episode after which the frame is taken.
 TASKS: dict[str, tuple[type[RobosuiteTaskConfig], float]] = {

@@ -16,7 +16,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig  # noqa: E402
-from robosuite_tasks.configs import RobosuiteFeedConfig  # noqa: E402
+from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
 
 
 def feed_config(root, num_episodes: int, **kwargs) -> RecordConfig:

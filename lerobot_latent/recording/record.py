@@ -26,8 +26,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
-import lerobot_latent.tasks  # noqa: F401  (registers the planar --env.type choices)
-import robosuite_tasks.configs  # noqa: F401  (registers --env.type=robosuite_*, without importing robosuite)
+import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
 from lerobot_latent.recording.episodes import (
     GOAL,
     attempt_seeds,

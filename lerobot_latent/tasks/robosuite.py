@@ -1,21 +1,20 @@
 """LeRobot `EnvConfig`s of the robosuite tasks (`--env.type=robosuite_feed|robosuite_pour`).
 
-This module does not import robosuite, so registering the configs is cheap; the env and demonstrator
-modules are imported only when an env is made.
+This module imports neither robosuite nor `robosuite_tasks`, so registering the configs costs LeRobot's
+CLIs nothing; `robosuite_tasks` (which registers the tasks with robosuite and gymnasium) is imported only
+when an env or a demonstrator is made.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
-
-#: robosuite task name -> gymnasium id registered by `import robosuite_tasks`.
-GYM_IDS = {"Feed": "robosuite_tasks/Feed-v0", "Pour": "robosuite_tasks/Pour-v0"}
 
 #: Arm joint positions plus the gripper opening; arm joint velocities plus the gripper button.
 STATE_DIM = ACTION_DIM = 8
@@ -78,6 +77,11 @@ class RobosuiteTaskConfig(LatentTaskConfig):
             "image_size": self.image_size,
         }
 
+    def make_env(self, render_mode: str | None = None) -> gym.Env:
+        import robosuite_tasks  # noqa: F401  (registers the gymnasium ids; imports robosuite)
+
+        return super().make_env(render_mode)
+
 
 @EnvConfig.register_subclass("robosuite_feed")
 @dataclass
@@ -124,7 +128,7 @@ class RobosuitePourConfig(RobosuiteTaskConfig):
     task: str = "Pour-v0"
     episode_length: int = 160
     num_episodes: int = 50
-    num_balls: int = 21
+    num_balls: int = 40
     pour_tolerance: float = 0.1
     spill_tolerance: float = 0.1
     environment_state_dim = 8
