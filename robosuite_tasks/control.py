@@ -61,8 +61,8 @@ def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
 class PoseTracker:
     """Joint velocities that make a site follow a pose reference, resolving redundancy towards a posture.
 
-    `q̇ = J⁺_λ [v_ref + k_p e_p ; ω_ref + k_r e_R] + (I - J⁺J) k_n (q_posture - q)`, with J⁺_λ the damped
-    least-squares inverse; the result is scaled down uniformly to respect the joint-velocity limit.
+    `q̇ = J⁺_λ [v_ref + k_p e_p ; ω_ref + k_r e_R] + (I - J⁺_λ J) k_n (q_posture - q)`, with J⁺_λ the
+    damped least-squares inverse; the result is scaled down uniformly to respect the joint-velocity limit.
 
     Args:
         site: Name of the tracked site.
@@ -101,8 +101,8 @@ class PoseTracker:
             ]
         )
         jac = site_jacobian(env, self.site)
-        jac_dls = jac.T @ np.linalg.solve(jac @ jac.T + self.damping**2 * np.eye(6), twist)
-        null_space = np.eye(jac.shape[1]) - np.linalg.pinv(jac) @ jac
-        q = env.arm_qpos()
-        q_dot = jac_dls + null_space @ (self.posture_gain * (self.posture - q))
+        # One 6 × 6 solve gives both the damped inverse J⁺_λ and its null-space projector I - J⁺_λ J.
+        inverse = jac.T @ np.linalg.inv(jac @ jac.T + self.damping**2 * np.eye(6))
+        posture = self.posture_gain * (self.posture - env.arm_qpos())
+        q_dot = inverse @ twist + posture - inverse @ (jac @ posture)
         return q_dot / max(1.0, np.max(np.abs(q_dot)) / self.max_joint_velocity)

@@ -87,26 +87,31 @@ class FeedDemonstrator(Demonstrator):
 
 
 class PourDemonstrator(Demonstrator):
-    """Carries the cup level until its lip is above the bowl, tilts it about the lip until the requested
-    share of the balls has left, then straightens it and holds still.
+    """Carries the cup level until its lip is above the bowl, tilts it about the lip, meters the outflow
+    with closed-loop control of the tilt, then straightens it and holds still.
 
     The carry is a randomly bent, warped minimum-jerk reach (see `FeedDemonstrator`) that brings the lip
-    to a random pouring point above the bowl. The cup tilts briskly up to `approach_tilt`, then slowly;
-    when the first ball leaves it eases back by `backoff` and tilts on slowly while the balls flow. The
-    three speeds (tilt, pour, straighten) are random. It straightens once the balls out, plus those the
-    current outflow will add while it turns back (`anticipation` steps), reach the requested count less
-    `lead`.
+    to a random pouring point above the bowl. The cup starts to tilt `overlap` seconds before the carry
+    ends, briskly up to `approach_tilt`, then slowly until the balls flow. While they flow, the tilt
+    rate follows the measured outflow (the demonstrator counts the balls in the cup, like a person
+    watching the pour): it tilts on while fewer than the episode's desired flow leave, holds when the
+    flow matches it and eases back when more leave. It straightens once the balls out, plus those the
+    current outflow adds while the cup turns back (`anticipation` steps), reach the requested count less
+    `lead`. The speeds and the desired flow are drawn per episode.
 
     Args:
         carry_range: Range of the carry duration, s.
+        overlap: Time before the carry's end at which the tilting starts, s.
         pour_height_range: Range of the lip's height above the bowl's rim while pouring, m.
-        tilt_speed_range: Range of the tilting speed until the first ball leaves, rad/s.
-        pour_speed_range: Range of the (slower) tilting speed while the balls flow out, rad/s.
+        tilt_speed_range: Range of the tilting speed up to `approach_tilt`, rad/s.
+        pour_speed_range: Range of the (slower) tilting speed while the balls (start to) flow, rad/s.
+        flow_range: Range of the desired outflow, balls/s.
         straighten_speed_range: Range of the straightening speed, rad/s.
         approach_tilt: Tilt after which the cup tilts slowly even before the first ball leaves, rad.
         max_tilt: Largest tilt, rad.
-        backoff: How far the tilt eases back when the first ball leaves, rad.
+        flow_window: Control steps over which the outflow is measured.
         anticipation: Control steps of the current outflow expected while the cup turns back.
+        max_backoff: Fastest easing back while too many balls flow, in units of the pouring speed.
         lead: Balls still to leave when the straightening starts.
     """
 
@@ -114,26 +119,32 @@ class PourDemonstrator(Demonstrator):
 
     def __init__(
         self,
-        carry_range: tuple[float, float] = (1.5, 2.2),
+        carry_range: tuple[float, float] = (1.5, 2.0),
+        overlap: float = 0.5,
         pour_height_range: tuple[float, float] = (0.03, 0.06),
-        tilt_speed_range: tuple[float, float] = (0.4, 0.7),
-        pour_speed_range: tuple[float, float] = (0.08, 0.14),
+        tilt_speed_range: tuple[float, float] = (0.5, 0.8),
+        pour_speed_range: tuple[float, float] = (0.1, 0.16),
+        flow_range: tuple[float, float] = (7.0, 11.0),
         straighten_speed_range: tuple[float, float] = (0.8, 1.2),
-        approach_tilt: float = 0.75,
+        approach_tilt: float = 0.7,
         max_tilt: float = 1.6,
-        backoff: float = 0.04,
-        anticipation: float = 3.0,
-        lead: float = 0.5,
+        flow_window: int = 4,
+        anticipation: float = 1.0,
+        max_backoff: float = 4.0,
+        lead: float = 0.0,
     ):
         self.carry_range = carry_range
+        self.overlap = overlap
         self.pour_height_range = pour_height_range
         self.tilt_speed_range = tilt_speed_range
         self.pour_speed_range = pour_speed_range
+        self.flow_range = flow_range
         self.straighten_speed_range = straighten_speed_range
         self.approach_tilt = approach_tilt
         self.max_tilt = max_tilt
-        self.backoff = backoff
+        self.flow_window = flow_window
         self.anticipation = anticipation
+        self.max_backoff = max_backoff
         self.lead = lead
 
     def reset(
@@ -154,38 +165,44 @@ class PourDemonstrator(Demonstrator):
         self.axis = np.cross([0.0, 0.0, 1.0], [*(forward / np.linalg.norm(forward)), 0.0])
         self.tilt_speed = rng.uniform(*self.tilt_speed_range)
         self.pour_speed = rng.uniform(*self.pour_speed_range)
+        self.dt = self.env.control_timestep
+        self.flow = rng.uniform(*self.flow_range) * self.dt  # balls per control step
         self.straighten_speed = rng.uniform(*self.straighten_speed_range)
         self.target_out = self.env.fraction * self.env.num_balls - self.lead
-        self.tilt, self.straightening, self.flowing = 0.0, False, False
-        self.history: deque[int] = deque(maxlen=5)
+        self.tilt, self.straightening = 0.0, False
+        self.history: deque[int] = deque(maxlen=self.flow_window + 1)
         self.t = 0.0
-        self.dt = self.env.control_timestep
         return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
+
+    def tilt_rate(self) -> float:
+        """Tilt rate (rad/s) from the balls out of the cup so far and their recent outflow."""
+        balls_out = self.env.num_balls - self.env.ball_counts()[0]
+        self.history.append(balls_out)
+        flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
+        self.straightening = self.straightening or balls_out + self.anticipation * flow >= self.target_out
+        if self.straightening:
+            return -min(self.straighten_speed, self.tilt / self.dt)
+        if balls_out == 0:
+            speed = self.tilt_speed if self.tilt < self.approach_tilt else self.pour_speed
+        else:
+            # Tilt on below the desired flow, hold at it, ease back (up to `max_backoff` times faster) above.
+            speed = self.pour_speed * float(np.clip(1.0 - flow / self.flow, -self.max_backoff, 1.0))
+        return min(speed, (self.max_tilt - self.tilt) / self.dt)
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         position = self.carry.position(self.t)
         velocity = (self.carry.position(self.t + self.dt) - position) / self.dt
-        rate = 0.0
-        if self.t >= self.carry.duration:
-            balls_out = self.env.num_balls - self.env.ball_counts()[0]
-            self.history.append(balls_out)
-            # Anticipate the balls that leave while the cup turns back, from the recent outflow.
-            flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
-            expected = balls_out + self.anticipation * flow
-            self.straightening = self.straightening or expected >= self.target_out
-            if self.straightening:
-                rate = -min(self.straighten_speed, self.tilt / self.dt)
-            elif balls_out == 0:
-                speed = self.tilt_speed if self.tilt < self.approach_tilt else self.pour_speed
-                rate = min(speed, (self.max_tilt - self.tilt) / self.dt)
-            elif not self.flowing:
-                # The pile starts to slide: ease back a little, then tilt on slowly to meter the flow.
-                self.flowing = True
-                rate = -self.backoff / self.dt
-            else:
-                rate = min(self.pour_speed, (self.max_tilt - self.tilt) / self.dt)
+        was_straightening = self.straightening
+        rate = self.tilt_rate() if self.t >= self.carry.duration - self.overlap else 0.0
+        if self.straightening and not was_straightening:
+            # Straighten with the wrist, about the hand, as a person does: the lip rises at once.
+            self.pivot = self.env.site_pose(self.env.grip_site)[0]
+            self.lip_offset, self.pour_tilt = self.env.site_pose(self.env.lip_site)[0] - self.pivot, self.tilt
         self.tilt += rate * self.dt
         self.t += self.dt
+        if self.straightening:
+            arm = Rotation.from_rotvec((self.tilt - self.pour_tilt) * self.axis).apply(self.lip_offset)
+            position, velocity = self.pivot + arm, np.cross(rate * self.axis, arm)
         rotation = Rotation.from_rotvec(self.tilt * self.axis).as_matrix() @ self.level
         q_dot = self.tracker.joint_velocity(self.env, position, rotation, velocity, rate * self.axis)
         return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)

@@ -46,8 +46,10 @@ class Pour(AssistiveEnv):
     fraction is at most `spill_tolerance`; `info` reports both fractions and the error.
 
     Args:
-        num_balls: Balls in the cup at the start (at least 20; they start stacked in rings of 6).
-        ball_radius: Radius of the balls, m.
+        num_balls: Balls in the cup at the start (at least 20; they start stacked in rings).
+        ball_radius: Mean radius of the balls, m.
+        ball_size_spread: Relative spread of the radii: they range evenly over
+            `ball_radius · (1 ± ball_size_spread)`.
         fraction_range: Range of the requested fraction.
         target_x_range: Range of the bowl's x on the table, m.
         target_y_range: Range of the bowl's y on the table, m.
@@ -60,12 +62,12 @@ class Pour(AssistiveEnv):
     #: The hand points down, the fingers along the world y axis; the cup hangs in front of the hand.
     home_qpos = np.array([0.1748, 0.1196, 0.1037, -2.6403, -0.0331, 2.759, 1.0944])
     goal_names = ("target_x", "target_y", "fraction")
-    balls_per_layer = 6
 
     def __init__(
         self,
-        num_balls: int = 21,
-        ball_radius: float = 0.0075,
+        num_balls: int = 40,
+        ball_radius: float = 0.006,
+        ball_size_spread: float = 0.1,
         fraction_range: tuple[float, float] = (0.25, 0.75),
         target_x_range: tuple[float, float] = (-0.12, 0.0),
         target_y_range: tuple[float, float] = (-0.2, 0.1),
@@ -74,24 +76,27 @@ class Pour(AssistiveEnv):
         reward_shaping: bool = False,
         **kwargs: Any,
     ):
-        layers = int(np.ceil(num_balls / self.balls_per_layer))
         if num_balls < 20:
             raise ValueError(f"num_balls must be at least 20 (the liquid proxy), got {num_balls}.")
-        ring, layer_height = self.lattice(ball_radius)
-        ring_fits = ring + ball_radius <= CUP_INNER_RADIUS
-        if not (
-            ball_radius > 0
-            and ring_fits
-            and CUP_BOTTOM + 2 * ball_radius + (layers - 1) * layer_height <= CUP_HEIGHT
-        ):
+        if not (ball_radius > 0 and 0 <= ball_size_spread < 1):
             raise ValueError(
-                f"{num_balls} balls of radius {ball_radius} do not fit the cup (inner radius "
-                f"{CUP_INNER_RADIUS} m, height {CUP_HEIGHT} m); use fewer or smaller balls."
+                f"ball_radius must be positive and ball_size_spread in [0, 1), got {ball_radius} and "
+                f"{ball_size_spread}."
             )
         if not 0 < fraction_range[0] <= fraction_range[1] < 1:
             raise ValueError(f"fraction_range must satisfy 0 < low <= high < 1, got {fraction_range}.")
         self.num_balls = num_balls
-        self.ball_radius = ball_radius
+        # Evenly spread sizes in a fixed shuffled order: neighbours differ, so the pile never packs into
+        # a regular lattice whose layers would slide out all at once.
+        spread = np.linspace(1 - ball_size_spread, 1 + ball_size_spread, num_balls)
+        self.ball_radii = ball_radius * spread[np.random.default_rng(0).permutation(num_balls)]
+        self.balls_per_layer, self.ring_radius, self.layer_height = self.lattice(self.ball_radii.max())
+        layers = int(np.ceil(num_balls / self.balls_per_layer))
+        if CUP_BOTTOM + 2 * self.ball_radii.max() + (layers - 1) * self.layer_height > CUP_HEIGHT:
+            raise ValueError(
+                f"{num_balls} balls of radius up to {self.ball_radii.max():.4f} m do not fit the cup "
+                f"(inner radius {CUP_INNER_RADIUS} m, height {CUP_HEIGHT} m); use fewer or smaller balls."
+            )
         self.fraction_range = fraction_range
         self.target_x_range = target_x_range
         self.target_y_range = target_y_range
@@ -129,12 +134,12 @@ class Pour(AssistiveEnv):
         self.balls = [
             BallObject(
                 f"ball{i}",
-                size=[self.ball_radius],
+                size=[radius],
                 rgba=(0.15, 0.45, 0.95, 1),
                 density=1000.0,
                 joints=[{"name": axis, "type": "slide", "axis": direction} for axis, direction in SLIDE_AXES],
             )
-            for i in range(self.num_balls)
+            for i, radius in enumerate(self.ball_radii)
         ]
         for ball in self.balls:
             set_collision_bits(ball, BALL_BITS, BALL_BITS)
@@ -168,15 +173,14 @@ class Pour(AssistiveEnv):
         self.fraction = float(self.rng.uniform(*self.fraction_range))
         self.sim.forward()
         cup_position, cup_rotation = self.cup_pose()
-        ring, layer_height = self.lattice(self.ball_radius)
         n = self.balls_per_layer
+        bottom = CUP_BOTTOM + self.ball_radii.max()
         for i, ball in enumerate(self.balls):
             layer, slot = divmod(i, n)
             angle = 2 * np.pi * slot / n + layer * np.pi / n
-            jitter = self.rng.uniform(-0.1, 0.1, size=2) * self.ball_radius
-            xy = ring * np.array([np.cos(angle), np.sin(angle)]) + jitter
-            local = [*xy, CUP_BOTTOM + self.ball_radius + layer * layer_height]
-            position = cup_position + cup_rotation @ local
+            jitter = self.rng.uniform(-0.1, 0.1, size=2) * self.ball_radii[i]
+            xy = self.ring_radius * np.array([np.cos(angle), np.sin(angle)]) + jitter
+            position = cup_position + cup_rotation @ [*xy, bottom + layer * self.layer_height]
             for joint, coordinate in zip(ball.joints, position, strict=True):
                 self.sim.data.set_joint_qpos(joint, coordinate)
         self._settle_balls()
@@ -192,15 +196,18 @@ class Pour(AssistiveEnv):
         self.sim.data.qvel[:] = 0.0
         self.sim.forward()
 
-    @classmethod
-    def lattice(cls, ball_radius: float) -> tuple[float, float]:
-        """Initial ball stacking: rings of `balls_per_layer` balls, each ring turned by half a slot so that
-        it nests in the one below. Returns the ring radius and the height between rings."""
+    @staticmethod
+    def lattice(ball_radius: float) -> tuple[int, float, float]:
+        """Initial stacking of balls of radius up to `ball_radius`: rings of as many balls as fit the cup's
+        bottom, each ring turned by half a slot so that it nests in the one below. Returns the balls per
+        ring, the ring radius and the height between rings."""
         spacing = BALL_SPACING * 2 * ball_radius
-        n = cls.balls_per_layer
+        n = 3
+        while spacing / (2 * np.sin(np.pi / (n + 1))) + ball_radius <= CUP_INNER_RADIUS:
+            n += 1
         ring = spacing / (2 * np.sin(np.pi / n))
         offset = 2 * ring * np.sin(np.pi / (2 * n))  # horizontal distance to the nearest ball below
-        return ring, float(np.sqrt(spacing**2 - offset**2))
+        return n, ring, float(np.sqrt(spacing**2 - offset**2))
 
     def cup_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position of the cup's origin (bottom center) and its rotation matrix."""
@@ -213,9 +220,13 @@ class Pour(AssistiveEnv):
         """Center of the bowl's bottom."""
         return np.array(self.sim.model.body_pos[self.bowl_body_id])
 
-    def ball_counts(self) -> tuple[int, int]:
-        """Number of balls in the cup and in the bowl."""
-        balls = self.sim.data.body_xpos[self.ball_body_ids]
+    def ball_positions(self) -> np.ndarray:
+        """World positions of the balls' centers, shape (num_balls, 3)."""
+        return np.array(self.sim.data.body_xpos[self.ball_body_ids])
+
+    def ball_masks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Which balls are in the cup, and which are in the bowl (and not in the cup)."""
+        balls = self.ball_positions()
         cup_position, cup_rotation = self.cup_pose()
         local = (balls - cup_position) @ cup_rotation
         radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT)
@@ -226,7 +237,12 @@ class Pour(AssistiveEnv):
         in_bowl = (np.linalg.norm(relative[:, :2], axis=1) < BOWL_INNER_RADIUS) & (
             relative[:, 2] < BOWL_HEIGHT
         )
-        return int(np.sum(in_cup)), int(np.sum(in_bowl & ~in_cup))
+        return in_cup, in_bowl & ~in_cup
+
+    def ball_counts(self) -> tuple[int, int]:
+        """Number of balls in the cup and in the bowl."""
+        in_cup, in_bowl = self.ball_masks()
+        return int(np.sum(in_cup)), int(np.sum(in_bowl))
 
     def fractions(self) -> tuple[float, float, float]:
         """Fractions of the balls still in the cup, poured into the bowl, and spilled."""

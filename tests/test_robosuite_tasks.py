@@ -11,7 +11,8 @@ import pytest  # noqa: E402
 import robosuite  # noqa: E402
 
 import robosuite_tasks  # noqa: E402
-from robosuite_tasks.configs import GYM_IDS, RobosuiteFeedConfig, RobosuitePourConfig  # noqa: E402
+from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig, RobosuitePourConfig  # noqa: E402
+from robosuite_tasks import GYM_IDS  # noqa: E402
 
 CONFIGS = {"Feed": RobosuiteFeedConfig, "Pour": RobosuitePourConfig}
 
@@ -100,15 +101,31 @@ def test_pour_refuses_too_few_balls():
         robosuite.make("Pour", num_balls=10)
 
 
-POUR_NOT_RELIABLE = pytest.mark.xfail(
-    strict=True,
-    reason="PourDemonstrator meets the pour tolerance in ~61% of fresh episodes (docs/robosuite_tasks.md)",
-)
+def test_pour_refuses_balls_that_do_not_fit_the_cup():
+    with pytest.raises(ValueError, match="do not fit the cup"):
+        robosuite.make("Pour", num_balls=60)
 
 
-@pytest.mark.parametrize(
-    "config", [RobosuiteFeedConfig, pytest.param(RobosuitePourConfig, marks=POUR_NOT_RELIABLE)]
-)
+def test_pour_balls_have_varied_sizes_within_the_spread():
+    env = robosuite.make("Pour", num_balls=24, ball_radius=0.006, ball_size_spread=0.1)
+    radii = env.ball_radii
+    assert len(np.unique(radii)) == 24 and radii.min() >= 0.0054 - 1e-9 and radii.max() <= 0.0066 + 1e-9
+    env.close()
+
+
+def test_light_configs_module_does_not_import_robosuite():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, lerobot_policy_latent_action; print(any(m.startswith('robosuite') for m in sys.modules))"
+    )
+    assert (
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
+    )
+
+
+@pytest.mark.parametrize("config", [RobosuiteFeedConfig, RobosuitePourConfig])
 def test_demonstrator_succeeds_on_fixed_seeds(config):
     cfg = config()
     env, demonstrator = cfg.make_env(), cfg.make_demonstrator()
