@@ -6,6 +6,7 @@ import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -81,6 +82,19 @@ def record_episode(
     return bool(last_info) and not stop.is_set() and bool(last_info.get("is_success", False))
 
 
+def save_episode(dataset: LeRobotDataset) -> None:
+    """`dataset.save_episode()`, skipping LeRobot's image embedding when the dataset has no image feature.
+
+    LeRobot 0.4.4 embeds image bytes row by row (`datasets.Dataset.map`) on every save, which costs about
+    as much as simulating the episode; without image features (videos are stored apart) it is a no-op.
+    """
+    if any(feature["dtype"] == "image" for feature in dataset.features.values()):
+        dataset.save_episode()
+        return
+    with mock.patch("lerobot.datasets.lerobot_dataset.embed_images", lambda episode_dataset: episode_dataset):
+        dataset.save_episode()
+
+
 def attempt_seeds(base_seed: int, worker: int, num_workers: int) -> Iterator[int]:
     """Reset seeds of one worker's attempts: `base + worker`, `base + worker + K`, ... (disjoint across the
     K workers, and the same every run)."""
@@ -140,7 +154,7 @@ def record_shard(
                 break
             attempts += 1
             if success:
-                dataset.save_episode()
+                save_episode(dataset)
             else:
                 dataset.clear_episode_buffer()
             on_attempt(success)

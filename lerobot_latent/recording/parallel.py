@@ -18,8 +18,12 @@ from lerobot_latent.recording.episodes import attempt_seeds, record_shard
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
 
-#: multiprocessing context of the workers: MuJoCo's GL contexts and torch do not survive a fork.
-CONTEXT = mp.get_context("spawn")
+#: multiprocessing context of the workers. A plain fork would copy the parent's torch thread pools and
+#: any MuJoCo GL context; a fork server is a fresh process that imports the recording stack once
+#: (`WORKER_MODULES`) and forks every worker from that clean state, so workers skip the imports.
+CONTEXT = mp.get_context("forkserver")
+WORKER_MODULES = ["lerobot_latent.recording.episodes", "robosuite_tasks"]
+CONTEXT.set_forkserver_preload(WORKER_MODULES)
 #: Thread pools a worker would otherwise size to every core, oversubscribing them K times over.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
