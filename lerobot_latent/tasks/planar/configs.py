@@ -98,13 +98,16 @@ class PlanarRotateEnvConfig(PlanarTaskConfig):
     """Rotate: two 5-joint arms hold a box and rotate it about a fixed point (1-DoF latent).
 
     Args:
-        posture_spread: Spread (rad) of the redundant postures that episodes start from.
+        posture_spread: Spread (rad) of the redundant postures that episodes start from. 0 by default:
+            each arm starts from the inverse-kinematics solution seeded at its home posture, so the
+            postures are a function of the box pose. With random postures of 10 joints, 100 episodes
+            cannot cover the posture space and held-out episodes become extrapolations (README).
         speed_min: Slowest mean angular speed of the box (rad/s).
         speed_max: Fastest mean angular speed of the box (rad/s).
     """
 
     task: str = "PlanarRotate-v0"
-    posture_spread: float = 0.1
+    posture_spread: float = 0.0
     speed_min: float = 0.1
     speed_max: float = 0.3
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(10))

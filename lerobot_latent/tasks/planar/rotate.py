@@ -119,7 +119,7 @@ class PlanarRotateEnv(PlanarArmEnv):
         base_separation: Distance between the two arm bases.
         box_angle_range: Initial box angles are drawn from `±box_angle_range`.
         posture_spread: Standard deviation (rad) of the random offsets from the home postures that seed
-            each arm's inverse kinematics, so the redundant joints differ between episodes.
+            each arm's inverse kinematics (0: the postures follow from the box pose alone).
         **arm_kwargs: Forwarded to `PlanarArmEnv` (link length, dt, velocity limit, render mode).
     """
 
@@ -128,7 +128,7 @@ class PlanarRotateEnv(PlanarArmEnv):
         grip: BoxGrip | None = None,
         base_separation: float = 4.0,
         box_angle_range: float = 0.4,
-        posture_spread: float = 0.1,
+        posture_spread: float = 0.0,
         **arm_kwargs: Any,
     ):
         half = base_separation / 2
