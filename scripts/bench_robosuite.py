@@ -59,9 +59,12 @@ def record_rate(root: Path, episodes: int, workers: int) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1000, help="env.step calls per task")
-    parser.add_argument("--episodes", type=int, default=12, help="Feed episodes per recording")
+    parser.add_argument(
+        "--episodes", type=int, default=80, help="Feed episodes per recording (80: the default 8000 frames)"
+    )
     args = parser.parse_args()
 
+    print(f"load average at start: {os.getloadavg()[0]:.2f}")
     rates = {name: step_rate(name, args.steps) for name in ("Lift", "Feed", "Pour")}
     for name, rate in rates.items():
         print(f"env.step {name:5s}: {rate:7.1f} steps/s  ({rate / rates['Lift']:.2f} x Lift)")
@@ -78,6 +81,7 @@ def main() -> None:
     )
     speed_up = single_time / double_time
     print(f"record Feed, 2 workers: {double:7.1f} frames/s, {double_time:.1f} s (speed-up {speed_up:.2f}x)")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
