@@ -23,6 +23,7 @@ class PlanarTaskConfig(LatentTaskConfig):
     """Common fields of the planar tasks.
 
     Args:
+        posture_spread: Spread (rad) of the random redundant postures that episodes start from.
         max_joint_velocity: Joint-velocity limit of the arm (rad/s), also the action-space bound.
         link_length: Length of each of the equal links.
     """
@@ -30,6 +31,7 @@ class PlanarTaskConfig(LatentTaskConfig):
     fps: int = 10
     episode_length: int = 100
     num_episodes: int = 100
+    posture_spread: float = 0.1
     max_joint_velocity: float = 1.0
     link_length: float = 1.0
     features_map: dict[str, str] = field(default_factory=lambda: {"agent_pos": OBS_STATE, ACTION: ACTION})
@@ -46,6 +48,7 @@ class PlanarTaskConfig(LatentTaskConfig):
     def gym_kwargs(self) -> dict:
         return {
             "dt": 1.0 / self.fps,
+            "posture_spread": self.posture_spread,
             "max_joint_velocity": self.max_joint_velocity,
             "link_length": self.link_length,
         }
@@ -57,7 +60,6 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
     """Sine: a 5-joint arm moves its end effector along a sine wave (1-DoF latent).
 
     Args:
-        posture_spread: Spread (rad) of the redundant postures that episodes start from.
         wave_amplitude: Amplitude of the sine wave.
         wave_wavelength: Wavelength of the sine wave.
         wave_half_width: The wave spans x in [-half_width, half_width]. The default stretch holds a
@@ -68,7 +70,6 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
     """
 
     task: str = "PlanarSine-v0"
-    posture_spread: float = 0.1
     wave_amplitude: float = 0.5
     wave_wavelength: float = 3.0
     wave_half_width: float = 1.0
@@ -80,7 +81,6 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
     def gym_kwargs(self) -> dict:
         return {
             **super().gym_kwargs,
-            "posture_spread": self.posture_spread,
             "amplitude": self.wave_amplitude,
             "wavelength": self.wave_wavelength,
             "half_width": self.wave_half_width,
@@ -116,10 +116,6 @@ class PlanarRotateEnvConfig(PlanarTaskConfig):
     def robot_type(self) -> str:
         return "planar_arm_pair"
 
-    @property
-    def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
-
     def make_demonstrator(self) -> Demonstrator:
         from lerobot_latent.tasks.planar.rotate import RotateDemonstrator
 
@@ -132,20 +128,14 @@ class PlanarCircleEnvConfig(PlanarTaskConfig):
     """Circle: a 5-joint arm moves its end effector along and between concentric circles (2-DoF latent).
 
     Args:
-        posture_spread: Spread (rad) of the redundant postures that episodes start from.
         speed_min: Slowest mean end-effector speed (units/s).
         speed_max: Fastest mean end-effector speed (units/s).
     """
 
     task: str = "PlanarCircle-v0"
-    posture_spread: float = 0.1
     speed_min: float = 0.2
     speed_max: float = 0.5
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
-
-    @property
-    def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
 
     def make_demonstrator(self) -> Demonstrator:
         from lerobot_latent.tasks.planar.circle import CircleDemonstrator
@@ -171,10 +161,6 @@ class PlanarReachEnvConfig(PlanarTaskConfig):
     posture_spread: float = 0.05
     speed: float = 0.6
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _state_action_features(5))
-
-    @property
-    def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "posture_spread": self.posture_spread}
 
     def make_demonstrator(self) -> Demonstrator:
         from lerobot_latent.tasks.planar.reach import ReachDemonstrator
