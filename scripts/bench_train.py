@@ -1,7 +1,7 @@
 """Benchmark the fast trainer against `lerobot-train` on the 10k-pair Sine dataset.
 
-1. Trains a cVAE with `lerobot-latent-train`'s defaults and reports wall time and test MSE, next to a
-   run twice as long (the converged reference).
+1. Trains a cVAE for 5k, 10k and 15k steps (`lerobot-latent-train`'s default) and reports wall time and
+   test MSE of each, next to a 30k-step run (the converged reference).
 2. Measures steps/s of the fast trainer and of `lerobot-train` at the same batch size, in the same run
    (lerobot-train is timed at two step counts, so its start-up cost cancels out).
 
@@ -67,19 +67,19 @@ def main() -> None:
     dataset = LeRobotDataset(REPO_ID, root=root)
     print(f"dataset: {dataset.num_frames} state-action pairs, {dataset.num_episodes} episodes")
 
-    default = train_latent_policy(LatentActionConfig(model="cvae"), dataset, progress=False).metrics
+    pca = train_latent_policy(LatentActionConfig(model="pca"), dataset, progress=False).metrics["test_mse"]
     reference = train_latent_policy(LatentActionConfig(model="cvae"), dataset, steps=30_000, progress=False)
-    pca = train_latent_policy(LatentActionConfig(model="pca"), dataset, progress=False).metrics
-    print(
-        f"fast trainer, cVAE, {default['steps']} steps (batch 256): {default['train_time_s']:.1f} s, "
-        f"test MSE {default['test_mse']:.3e} ({default['test_mse'] / pca['test_mse']:.2%} of PCA)"
-    )
     ref = reference.metrics
-    print(
-        f"converged reference, {ref['steps']} steps: {ref['train_time_s']:.1f} s, test MSE "
-        f"{ref['test_mse']:.3e} ({ref['test_mse'] / pca['test_mse']:.2%} of PCA); default run is within "
-        f"{default['test_mse'] / ref['test_mse'] - 1:+.1%} of it"
-    )
+    print(f"cVAE test MSE by training budget (batch 256; converged reference: {ref['test_mse']:.3e}):")
+    for steps in (5_000, 10_000, 15_000):
+        m = train_latent_policy(
+            LatentActionConfig(model="cvae"), dataset, steps=steps, progress=False
+        ).metrics
+        print(
+            f"  {steps:6d} steps  {m['train_time_s']:5.1f} s  test MSE {m['test_mse']:.3e} "
+            f"({m['test_mse'] / pca:.2%} of PCA, {m['test_mse'] / ref['test_mse'] - 1:+.1%} vs reference)"
+        )
+    print(f"  {ref['steps']:6d} steps  {ref['train_time_s']:5.1f} s  (reference)")
 
     fast_steps = 3000
     fast = train_latent_policy(
