@@ -12,6 +12,7 @@ from robosuite.models.arenas import TableArena
 from robosuite.models.objects import MujocoObject
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
+from robosuite.utils.observables import Observable, sensor
 
 #: Gripper command that keeps the fingers closed on the held tool (robosuite's Panda gripper: -1 opens).
 GRIPPER_CLOSED = 1.0
@@ -201,6 +202,19 @@ class AssistiveEnv(ManipulationEnv):
         self.arm_qvel_indexes = np.array(robot._ref_joint_vel_indexes)
         self.finger_qpos_indexes = np.array(robot._ref_gripper_joint_pos_indexes["right"])
         self.grip_site = robot.gripper["right"].important_sites["grip_site"]
+
+    def _setup_observables(self) -> dict[str, Observable]:
+        """Adds `task_state`: the task's object and goal context (see `task_state`)."""
+        observables = super()._setup_observables()
+
+        @sensor(modality="object")
+        def task_state(obs_cache):
+            return self.task_state()
+
+        observables["task_state"] = Observable(
+            name="task_state", sensor=task_state, sampling_rate=self.control_freq
+        )
+        return observables
 
     def _reset_internal(self) -> None:
         """Robot at home, fingers closed on the tool, then the task's randomization."""

@@ -6,7 +6,6 @@ from typing import Any
 
 import numpy as np
 from robosuite.models.objects import BoxObject, CylinderObject, MujocoObject
-from robosuite.utils.observables import Observable, sensor
 
 from robosuite_tasks.assistive_env import AssistiveEnv
 from robosuite_tasks.models import ForkObject
@@ -84,19 +83,6 @@ class Feed(AssistiveEnv):
         self.morsel_body_ids = [self.sim.model.body_name2id(m.root_body) for m in self.morsels]
         self.tip_site = f"{self.tool.naming_prefix}tip"
 
-    def _setup_observables(self) -> dict[str, Observable]:
-        """Adds `task_state`: fork tip and the three morsel positions (not which one is the goal)."""
-        observables = super()._setup_observables()
-
-        @sensor(modality="object")
-        def task_state(obs_cache):
-            return self.task_state()
-
-        observables["task_state"] = Observable(
-            name="task_state", sensor=task_state, sampling_rate=self.control_freq
-        )
-        return observables
-
     # --- episode ----------------------------------------------------------------------------------
     def _sample_episode(self) -> None:
         plate_xy = self.plate_center + self.rng.uniform(-self.plate_jitter, self.plate_jitter, size=2)
@@ -129,6 +115,7 @@ class Feed(AssistiveEnv):
         return f"bring the fork above the {FOODS[self.goal_index]}"
 
     def task_state(self) -> np.ndarray:
+        """Fork tip and the three morsel positions (not which one is the goal)."""
         return np.concatenate([self.tip_position(), self.morsel_positions().ravel()]).astype(np.float32)
 
     # --- outcome ----------------------------------------------------------------------------------

@@ -6,7 +6,6 @@ from typing import Any
 
 import numpy as np
 from robosuite.models.objects import BallObject, MujocoObject
-from robosuite.utils.observables import Observable, sensor
 
 from robosuite_tasks.assistive_env import AssistiveEnv
 from robosuite_tasks.models import BALL_BITS, VESSEL_BITS, VesselObject, set_collision_bits, set_condim
@@ -153,19 +152,6 @@ class Pour(AssistiveEnv):
         self.ball_body_ids = np.array([self.sim.model.body_name2id(ball.root_body) for ball in self.balls])
         self.lip_site = f"{self.cup.naming_prefix}lip"
 
-    def _setup_observables(self) -> dict[str, Observable]:
-        """Adds `task_state`: bowl and cup positions, and the fractions in the cup and in the bowl."""
-        observables = super()._setup_observables()
-
-        @sensor(modality="object")
-        def task_state(obs_cache):
-            return self.task_state()
-
-        observables["task_state"] = Observable(
-            name="task_state", sensor=task_state, sampling_rate=self.control_freq
-        )
-        return observables
-
     # --- episode ----------------------------------------------------------------------------------
     def _sample_episode(self) -> None:
         bowl_xy = [self.rng.uniform(*self.target_x_range), self.rng.uniform(*self.target_y_range)]
@@ -259,6 +245,7 @@ class Pour(AssistiveEnv):
         return f"pour {fraction_words(self.fraction)} of the cup into the bowl"
 
     def task_state(self) -> np.ndarray:
+        """Bowl and cup positions, and the fractions of balls in the cup and in the bowl."""
         in_cup, in_bowl, _ = self.fractions()
         return np.concatenate([self.bowl_position(), self.cup_pose()[0], [in_cup, in_bowl]]).astype(
             np.float32
