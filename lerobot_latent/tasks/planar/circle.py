@@ -13,6 +13,7 @@ from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
 from lerobot_latent.tasks.planar.sine import HOME_POSTURE
+from lerobot_latent.tasks.planar.speed import SpeedProfile
 
 
 @dataclass(frozen=True)
@@ -116,12 +117,10 @@ class CircleDemonstrator(Demonstrator):
     ) -> EpisodeSpec:
         self.env: PlanarCircleEnv = env.unwrapped
         heading = rng.uniform(0, 2 * np.pi)
-        self.speed = float(rng.uniform(*self.speed_range))
+        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
         self.components = np.array([np.cos(heading), np.sin(heading)])
-        self.phase = float(rng.uniform(0, 2 * np.pi))
-        self.period = float(rng.uniform(4.0, 10.0))
         self.t = 0.0
-        velocity = self.speed * self.components
+        velocity = self.speed.mean * self.components
         return EpisodeSpec(
             task="move the end effector along and between the circles",
             goal=velocity.astype(np.float32),
@@ -132,9 +131,7 @@ class CircleDemonstrator(Demonstrator):
         q = observation["agent_pos"].astype(np.float64)
         end_effector = kinematics.end_effector(q, env.link_length)
         radius, angle = a.polar(end_effector)
-        speed = self.speed * (
-            1 + self.speed_variation * np.sin(2 * np.pi * self.t / self.period + self.phase)
-        )
+        speed = self.speed.at(self.t)
         tangential, radial = speed * self.components * env.dt
         if not a.r_min <= radius + radial <= a.r_max:
             self.components[1] = -self.components[1]

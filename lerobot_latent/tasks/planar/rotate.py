@@ -17,6 +17,7 @@ import numpy as np
 from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
+from lerobot_latent.tasks.planar.speed import SpeedProfile
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
@@ -218,23 +219,19 @@ class RotateDemonstrator(Demonstrator):
     ) -> EpisodeSpec:
         self.env: PlanarRotateEnv = env.unwrapped
         self.direction = float(rng.choice([-1.0, 1.0]))
-        self.speed = float(rng.uniform(*self.speed_range))
-        self.phase = float(rng.uniform(0, 2 * np.pi))
-        self.period = float(rng.uniform(4.0, 10.0))
+        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
         self.t = 0.0
         sense = "counterclockwise" if self.direction > 0 else "clockwise"
         return EpisodeSpec(
             task=f"rotate the box {sense} about its pivot",
-            goal=np.array([self.direction, self.speed], dtype=np.float32),
+            goal=np.array([self.direction, self.speed.mean], dtype=np.float32),
         )
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         env = self.env
         q = observation["agent_pos"].astype(np.float64)
         _, angle = env.box_pose(q)
-        speed = self.speed * (
-            1 + self.speed_variation * np.sin(2 * np.pi * self.t / self.period + self.phase)
-        )
+        speed = self.speed.at(self.t)
         if abs(angle + self.direction * speed * env.dt) > self.angle_limit:
             self.direction = -self.direction
         self.t += env.dt

@@ -11,6 +11,7 @@ import numpy as np
 from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
+from lerobot_latent.tasks.planar.speed import SpeedProfile
 
 
 @dataclass(frozen=True)
@@ -132,14 +133,12 @@ class SineDemonstrator(Demonstrator):
     ) -> EpisodeSpec:
         self.env: PlanarSineEnv = env.unwrapped
         self.direction = float(rng.choice([-1.0, 1.0]))
-        self.speed = float(rng.uniform(*self.speed_range))
-        self.phase = float(rng.uniform(0, 2 * np.pi))
-        self.period = float(rng.uniform(4.0, 10.0))
+        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
         self.t = 0.0
         side = "right" if self.direction > 0 else "left"
         return EpisodeSpec(
             task=f"move the end effector {side} along the sine wave",
-            goal=np.array([self.direction, self.speed], dtype=np.float32),
+            goal=np.array([self.direction, self.speed.mean], dtype=np.float32),
         )
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -147,9 +146,7 @@ class SineDemonstrator(Demonstrator):
         q = observation["agent_pos"].astype(np.float64)
         end_effector = kinematics.end_effector(q, env.link_length)
         x = float(wave.nearest_x(end_effector))
-        speed = self.speed * (
-            1 + self.speed_variation * np.sin(2 * np.pi * self.t / self.period + self.phase)
-        )
+        speed = self.speed.at(self.t)
         dx = speed * env.dt / np.sqrt(1 + wave.slope(x) ** 2)
         if not wave.x_min <= x + self.direction * dx <= wave.x_max:
             self.direction = -self.direction
