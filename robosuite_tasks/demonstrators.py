@@ -88,31 +88,39 @@ class FeedDemonstrator(Demonstrator):
 
 class PourDemonstrator(Demonstrator):
     """Carries the cup level until its lip is above the bowl, tilts it about the lip, meters the outflow
-    with closed-loop control of the tilt, then straightens it and holds still.
+    with closed-loop control of the tilt, pauses, tops up if needed, then straightens it and holds still.
 
     The carry is a randomly bent, warped minimum-jerk reach (see `FeedDemonstrator`) that brings the lip
     to a random pouring point above the bowl. The cup starts to tilt `overlap` seconds before the carry
-    ends, briskly up to `approach_tilt`, then slowly until the balls flow. While they flow, the tilt
-    rate follows the measured outflow (the demonstrator counts the balls in the cup, like a person
-    watching the pour): it tilts on while fewer than the episode's desired flow leave, holds when the
-    flow matches it and eases back when more leave. It straightens once the balls out, plus those the
-    current outflow adds while the cup turns back (`anticipation` steps), reach the requested count less
-    `lead`. The speeds and the desired flow are drawn per episode.
+    ends, briskly up to `approach_tilt`, then slowly. The demonstrator watches the balls, as a person
+    watches a pour: it slows the tilting, holds it or eases it back when more balls leave than the
+    episode's desired flow, or when the balls in the cup start to slide towards the lip (the frictionless
+    pile tends to slide out as a block; holding at `slide_speed` meters it). Once the balls out of the
+    cup, plus those about to leave (inside, but outside it `lookahead` seconds ahead at their velocity
+    relative to the cup), reach the requested count, it *pauses*: turns the cup back by `pause_backoff`
+    with the wrist, about the hand, so that the lip rises at once and the flow stops, and waits until
+    the balls settle. If more than `top_up` balls are still missing it tilts again (briskly back to
+    where the balls flowed, then slowly) to top up; otherwise, or when less than `final_time` of the
+    episode is left, it straightens the cup. The speeds and the desired flow are drawn per episode.
 
     Args:
         carry_range: Range of the carry duration, s.
         overlap: Time before the carry's end at which the tilting starts, s.
         pour_height_range: Range of the lip's height above the bowl's rim while pouring, m.
-        tilt_speed_range: Range of the tilting speed up to `approach_tilt`, rad/s.
-        pour_speed_range: Range of the (slower) tilting speed while the balls (start to) flow, rad/s.
+        tilt_speed_range: Range of the brisk tilting speed (up to `approach_tilt`, and back to the
+            flowing tilt when topping up), rad/s.
+        pour_speed_range: Range of the slow tilting speed, near and at the flowing tilt, rad/s.
         flow_range: Range of the desired outflow, balls/s.
-        straighten_speed_range: Range of the straightening speed, rad/s.
+        straighten_speed_range: Range of the speed of turning the cup back (pauses and straightening), rad/s.
         approach_tilt: Tilt after which the cup tilts slowly even before the first ball leaves, rad.
         max_tilt: Largest tilt, rad.
         flow_window: Control steps over which the outflow is measured.
-        anticipation: Control steps of the current outflow expected while the cup turns back.
-        max_backoff: Fastest easing back while too many balls flow, in units of the pouring speed.
-        lead: Balls still to leave when the straightening starts.
+        max_backoff: Fastest easing back, in units of the pouring speed.
+        slide_speed: Median speed of the balls in the cup towards the lip at which the tilting holds, m/s.
+        lookahead: Horizon of the prediction of the balls about to leave, s.
+        pause_backoff: How far a pause turns the cup back, rad.
+        top_up: Missing balls above which the demonstrator tilts again after a pause.
+        final_time: Time before the episode's end at which the cup is straightened whatever was poured, s.
     """
 
     goal_names = Pour.goal_names
@@ -123,15 +131,18 @@ class PourDemonstrator(Demonstrator):
         overlap: float = 0.5,
         pour_height_range: tuple[float, float] = (0.03, 0.06),
         tilt_speed_range: tuple[float, float] = (0.5, 0.8),
-        pour_speed_range: tuple[float, float] = (0.1, 0.16),
+        pour_speed_range: tuple[float, float] = (0.15, 0.2),
         flow_range: tuple[float, float] = (7.0, 11.0),
         straighten_speed_range: tuple[float, float] = (0.8, 1.2),
-        approach_tilt: float = 0.7,
+        approach_tilt: float = 0.76,
         max_tilt: float = 1.6,
         flow_window: int = 4,
-        anticipation: float = 1.0,
-        max_backoff: float = 4.0,
-        lead: float = 0.0,
+        max_backoff: float = 1.0,
+        slide_speed: float = 0.03,
+        lookahead: float = 0.15,
+        pause_backoff: float = 0.1,
+        top_up: float = 2.0,
+        final_time: float = 1.5,
     ):
         self.carry_range = carry_range
         self.overlap = overlap
@@ -143,9 +154,12 @@ class PourDemonstrator(Demonstrator):
         self.approach_tilt = approach_tilt
         self.max_tilt = max_tilt
         self.flow_window = flow_window
-        self.anticipation = anticipation
         self.max_backoff = max_backoff
-        self.lead = lead
+        self.slide_speed = slide_speed
+        self.lookahead = lookahead
+        self.pause_backoff = pause_backoff
+        self.top_up = top_up
+        self.final_time = final_time
 
     def reset(
         self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
@@ -163,46 +177,71 @@ class PourDemonstrator(Demonstrator):
         # perpendicular to that direction.
         forward = (start - self.env.cup_pose()[0])[:2]
         self.axis = np.cross([0.0, 0.0, 1.0], [*(forward / np.linalg.norm(forward)), 0.0])
+        self.lip_from_hand = start - self.env.site_pose(self.env.grip_site)[0]
         self.tilt_speed = rng.uniform(*self.tilt_speed_range)
         self.pour_speed = rng.uniform(*self.pour_speed_range)
         self.dt = self.env.control_timestep
         self.flow = rng.uniform(*self.flow_range) * self.dt  # balls per control step
         self.straighten_speed = rng.uniform(*self.straighten_speed_range)
-        self.target_out = self.env.fraction * self.env.num_balls - self.lead
-        self.tilt, self.straightening = 0.0, False
+        self.target_out = self.env.fraction * self.env.num_balls
+        self.end_time = self.env.horizon * self.dt - self.final_time
+        self.phase, self.tilt, self.flow_tilt, self.pause_tilt = "pour", 0.0, 0.0, 0.0
+        self.lift = np.zeros(3)  # how far turning the cup back about the hand has raised the lip
         self.history: deque[int] = deque(maxlen=self.flow_window + 1)
+        self.previous_balls = self.env.cup_frame(self.env.ball_positions())
         self.t = 0.0
         return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
-    def tilt_rate(self) -> float:
-        """Tilt rate (rad/s) from the balls out of the cup so far and their recent outflow."""
-        balls_out = self.env.num_balls - self.env.ball_counts()[0]
+    def watch_balls(self) -> tuple[int, int, float, float]:
+        """Balls out of the cup, balls about to leave it, the outflow (balls per step), and how fast the
+        balls in the cup slide towards the lip (m/s)."""
+        balls = self.env.cup_frame(self.env.ball_positions())
+        velocity, self.previous_balls = (balls - self.previous_balls) / self.dt, balls
+        in_cup = self.env.inside_cup(balls)
+        leaving = in_cup & ~self.env.inside_cup(balls + self.lookahead * velocity)
+        balls_out = self.env.num_balls - int(in_cup.sum())
         self.history.append(balls_out)
         flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
-        self.straightening = self.straightening or balls_out + self.anticipation * flow >= self.target_out
-        if self.straightening:
-            return -min(self.straighten_speed, self.tilt / self.dt)
-        if balls_out == 0:
-            speed = self.tilt_speed if self.tilt < self.approach_tilt else self.pour_speed
+        slide = float(np.median(velocity[in_cup, 0])) if in_cup.any() else 0.0
+        return balls_out, int(leaving.sum()), flow, slide
+
+    def tilt_rate(self) -> float:
+        """Tilt rate (rad/s) of the current phase, from what the demonstrator sees of the balls."""
+        balls_out, leaving, flow, slide = self.watch_balls()
+        back = -min(self.straighten_speed, self.tilt / self.dt)
+        if self.phase != "straighten" and self.t >= self.end_time:
+            self.phase = "straighten"
+        if self.phase == "pour" and balls_out + leaving >= self.target_out:
+            self.phase, self.flow_tilt = "pause", self.tilt
+            self.pause_tilt = max(self.tilt - self.pause_backoff, 0.0)
+        if self.phase == "pause" and self.tilt <= self.pause_tilt and leaving == 0 and flow == 0:
+            self.phase = "pour" if balls_out < self.target_out - self.top_up else "straighten"
+        if self.phase == "straighten":
+            return back
+        if self.phase == "pause":
+            return max(back, (self.pause_tilt - self.tilt) / self.dt)
+        if self.tilt < max(self.approach_tilt, self.flow_tilt - self.pause_backoff / 2):
+            speed = self.tilt_speed
         else:
-            # Tilt on below the desired flow, hold at it, ease back (up to `max_backoff` times faster) above.
-            speed = self.pour_speed * float(np.clip(1.0 - flow / self.flow, -self.max_backoff, 1.0))
+            # Tilt on below the desired flow and sliding speed, hold at them, ease back above them.
+            excess = max(flow / self.flow if balls_out > 0 else 0.0, slide / self.slide_speed)
+            speed = self.pour_speed * float(np.clip(1.0 - excess, -self.max_backoff, 1.0))
         return min(speed, (self.max_tilt - self.tilt) / self.dt)
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        position = self.carry.position(self.t)
-        velocity = (self.carry.position(self.t + self.dt) - position) / self.dt
-        was_straightening = self.straightening
         rate = self.tilt_rate() if self.t >= self.carry.duration - self.overlap else 0.0
-        if self.straightening and not was_straightening:
-            # Straighten with the wrist, about the hand, as a person does: the lip rises at once.
-            self.pivot = self.env.site_pose(self.env.grip_site)[0]
-            self.lip_offset, self.pour_tilt = self.env.site_pose(self.env.lip_site)[0] - self.pivot, self.tilt
+        # Tilting on turns the cup about its lip; turning it back turns it with the wrist, about the
+        # hand, as a person does, so that the lip rises at once and the flow stops.
+        lip_velocity = np.zeros(3)
+        if rate < 0:
+            lip_from_hand = Rotation.from_rotvec(self.tilt * self.axis).apply(self.lip_from_hand)
+            lip_velocity = np.cross(rate * self.axis, lip_from_hand)
+        position = self.carry.position(self.t) + self.lift
+        carry_velocity = (self.carry.position(self.t + self.dt) - position + self.lift) / self.dt
+        velocity = carry_velocity + lip_velocity
+        self.lift = self.lift + lip_velocity * self.dt
         self.tilt += rate * self.dt
         self.t += self.dt
-        if self.straightening:
-            arm = Rotation.from_rotvec((self.tilt - self.pour_tilt) * self.axis).apply(self.lip_offset)
-            position, velocity = self.pivot + arm, np.cross(rate * self.axis, arm)
         rotation = Rotation.from_rotvec(self.tilt * self.axis).as_matrix() @ self.level
         q_dot = self.tracker.joint_velocity(self.env, position, rotation, velocity, rate * self.axis)
         return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)

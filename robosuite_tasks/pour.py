@@ -210,15 +210,23 @@ class Pour(AssistiveEnv):
         """World positions of the balls' centers, shape (num_balls, 3)."""
         return np.array(self.sim.data.body_xpos[self.ball_body_ids])
 
+    def cup_frame(self, points: np.ndarray) -> np.ndarray:
+        """World points in the cup's frame (origin at the bottom center, +z its axis, +x the lip)."""
+        cup_position, cup_rotation = self.cup_pose()
+        return (points - cup_position) @ cup_rotation
+
+    @staticmethod
+    def inside_cup(local: np.ndarray) -> np.ndarray:
+        """Which points, given in the cup's frame, lie inside the cup."""
+        radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT)
+        return (
+            (np.linalg.norm(local[:, :2], axis=1) < radius) & (local[:, 2] > 0) & (local[:, 2] < CUP_HEIGHT)
+        )
+
     def ball_masks(self) -> tuple[np.ndarray, np.ndarray]:
         """Which balls are in the cup, and which are in the bowl (and not in the cup)."""
         balls = self.ball_positions()
-        cup_position, cup_rotation = self.cup_pose()
-        local = (balls - cup_position) @ cup_rotation
-        radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT)
-        in_cup = (
-            (np.linalg.norm(local[:, :2], axis=1) < radius) & (local[:, 2] > 0) & (local[:, 2] < CUP_HEIGHT)
-        )
+        in_cup = self.inside_cup(self.cup_frame(balls))
         relative = balls - self.bowl_position()
         in_bowl = (np.linalg.norm(relative[:, :2], axis=1) < BOWL_INNER_RADIUS) & (
             relative[:, 2] < BOWL_HEIGHT

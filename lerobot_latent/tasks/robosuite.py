@@ -117,7 +117,7 @@ class RobosuiteFeedConfig(RobosuiteTaskConfig):
 class RobosuitePourConfig(RobosuiteTaskConfig):
     """Pour (the paper's cooking study): pour a requested fraction of a cup of balls into a bowl.
 
-    The defaults record 50 episodes of 8 s at 20 Hz: 400 s of demonstration (the paper used < 7 min).
+    The defaults record 46 episodes of 9 s at 20 Hz: 414 s of demonstration (the paper used < 7 min).
 
     Args:
         num_balls: Balls in the cup (the liquid proxy), at least 20.
@@ -126,8 +126,8 @@ class RobosuitePourConfig(RobosuiteTaskConfig):
     """
 
     task: str = "Pour-v0"
-    episode_length: int = 160
-    num_episodes: int = 50
+    episode_length: int = 180
+    num_episodes: int = 46
     num_balls: int = 40
     pour_tolerance: float = 0.1
     spill_tolerance: float = 0.1
