@@ -96,8 +96,8 @@ class PourDemonstrator(Demonstrator):
     watches a pour: it slows the tilting, holds it or eases it back when more balls leave than the
     episode's desired flow, or when the balls in the cup start to slide towards the lip (the frictionless
     pile tends to slide out as a block; holding at `slide_speed` meters it). Once the balls out of the
-    cup, plus those about to leave (inside, but outside it `lookahead` seconds ahead at their velocity
-    relative to the cup), reach the requested count, it *pauses*: turns the cup back by `pause_backoff`
+    cup, plus those about to leave (inside, but outside it `lookahead` seconds ahead at their velocity),
+    reach the requested count, it *pauses*: turns the cup back by `pause_backoff`
     with the wrist, about the hand, so that the lip rises at once and the flow stops, and waits until
     the balls settle. If more than `top_up` balls are still missing it tilts again (briskly back to
     where the balls flowed, then slowly) to top up; otherwise, or when less than `final_time` of the
@@ -121,6 +121,7 @@ class PourDemonstrator(Demonstrator):
         pause_backoff: How far a pause turns the cup back, rad.
         top_up: Missing balls above which the demonstrator tilts again after a pause.
         final_time: Time before the episode's end at which the cup is straightened whatever was poured, s.
+        max_tilt_acceleration: Largest change of the tilt rate, rad/s², as a wrist cannot reverse at once.
     """
 
     goal_names = Pour.goal_names
@@ -143,6 +144,7 @@ class PourDemonstrator(Demonstrator):
         pause_backoff: float = 0.1,
         top_up: float = 2.0,
         final_time: float = 1.5,
+        max_tilt_acceleration: float = 5.0,
     ):
         self.carry_range = carry_range
         self.overlap = overlap
@@ -160,6 +162,7 @@ class PourDemonstrator(Demonstrator):
         self.pause_backoff = pause_backoff
         self.top_up = top_up
         self.final_time = final_time
+        self.max_tilt_acceleration = max_tilt_acceleration
 
     def reset(
         self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
@@ -185,30 +188,39 @@ class PourDemonstrator(Demonstrator):
         self.straighten_speed = rng.uniform(*self.straighten_speed_range)
         self.target_out = self.env.fraction * self.env.num_balls
         self.end_time = self.env.horizon * self.dt - self.final_time
-        self.phase, self.tilt, self.flow_tilt, self.pause_tilt = "pour", 0.0, 0.0, 0.0
+        self.phase, self.tilt, self.rate, self.flow_tilt, self.pause_tilt = "pour", 0.0, 0.0, 0.0, 0.0
         self.lift = np.zeros(3)  # how far turning the cup back about the hand has raised the lip
         self.history: deque[int] = deque(maxlen=self.flow_window + 1)
-        self.previous_balls = self.env.cup_frame(self.env.ball_positions())
+        self.previous_balls = self.env.ball_positions()
         self.t = 0.0
         return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
     def watch_balls(self) -> tuple[int, int, float, float]:
         """Balls out of the cup, balls about to leave it, the outflow (balls per step), and how fast the
-        balls in the cup slide towards the lip (m/s)."""
-        balls = self.env.cup_frame(self.env.ball_positions())
+        balls in the cup slide towards the lip (m/s).
+
+        A ball is about to leave when its position `lookahead` seconds ahead, at its current velocity,
+        is outside the cup where the cup is now (world velocities: turning the cup moves no ball out).
+        """
+        balls = self.env.ball_positions()
         velocity, self.previous_balls = (balls - self.previous_balls) / self.dt, balls
-        in_cup = self.env.inside_cup(balls)
-        leaving = in_cup & ~self.env.inside_cup(balls + self.lookahead * velocity)
+        in_cup = self.env.inside_cup(self.env.cup_frame(balls))
+        leaving = in_cup & ~self.env.inside_cup(self.env.cup_frame(balls + self.lookahead * velocity))
         balls_out = self.env.num_balls - int(in_cup.sum())
         self.history.append(balls_out)
         flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
-        slide = float(np.median(velocity[in_cup, 0])) if in_cup.any() else 0.0
+        towards_lip = velocity[in_cup] @ self.env.cup_pose()[1][:, 0]
+        slide = float(np.median(towards_lip)) if in_cup.any() else 0.0
         return balls_out, int(leaving.sum()), flow, slide
+
+    def braked(self, speed: float, distance: float) -> float:
+        """`speed`, slowed so that the tilt can stop within `distance` (rad) at the largest acceleration."""
+        return min(speed, np.sqrt(2 * self.max_tilt_acceleration * max(distance, 0.0)), distance / self.dt)
 
     def tilt_rate(self) -> float:
         """Tilt rate (rad/s) of the current phase, from what the demonstrator sees of the balls."""
         balls_out, leaving, flow, slide = self.watch_balls()
-        back = -min(self.straighten_speed, self.tilt / self.dt)
+        back = -self.braked(self.straighten_speed, self.tilt)
         if self.phase != "straighten" and self.t >= self.end_time:
             self.phase = "straighten"
         if self.phase == "pour" and balls_out + leaving >= self.target_out:
@@ -219,17 +231,19 @@ class PourDemonstrator(Demonstrator):
         if self.phase == "straighten":
             return back
         if self.phase == "pause":
-            return max(back, (self.pause_tilt - self.tilt) / self.dt)
+            return -self.braked(self.straighten_speed, self.tilt - self.pause_tilt)
         if self.tilt < max(self.approach_tilt, self.flow_tilt - self.pause_backoff / 2):
             speed = self.tilt_speed
         else:
             # Tilt on below the desired flow and sliding speed, hold at them, ease back above them.
             excess = max(flow / self.flow if balls_out > 0 else 0.0, slide / self.slide_speed)
             speed = self.pour_speed * float(np.clip(1.0 - excess, -self.max_backoff, 1.0))
-        return min(speed, (self.max_tilt - self.tilt) / self.dt)
+        return min(speed, self.braked(self.tilt_speed, self.max_tilt - self.tilt))
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         rate = self.tilt_rate() if self.t >= self.carry.duration - self.overlap else 0.0
+        change = self.max_tilt_acceleration * self.dt
+        rate = self.rate = float(np.clip(rate, self.rate - change, self.rate + change))
         # Tilting on turns the cup about its lip; turning it back turns it with the wrist, about the
         # hand, as a person does, so that the lip rises at once and the flow stops.
         lip_velocity = np.zeros(3)
