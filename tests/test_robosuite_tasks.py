@@ -113,6 +113,24 @@ def test_pour_balls_have_varied_sizes_within_the_spread():
     env.close()
 
 
+def test_pour_cup_frame_and_inside_cup_match_the_cup_geometry():
+    from robosuite_tasks.pour import CUP_FLARE, CUP_HEIGHT, CUP_INNER_RADIUS, Pour
+
+    env = robosuite.make("Pour", num_balls=24)
+    env.reset()
+    cup_position, cup_rotation = env.cup_pose()
+    local = np.array([[0.0, 0.0, CUP_HEIGHT / 2], [0.0, 0.0, CUP_HEIGHT + 0.01], [0.0, 0.0, -0.01]])
+    np.testing.assert_allclose(env.cup_frame(cup_position + local @ cup_rotation.T), local, atol=1e-9)
+    assert Pour.inside_cup(local).tolist() == [True, False, False]
+    # The wall leans out by the flare: just inside the rim's radius is in, just outside is out.
+    rim = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * (CUP_HEIGHT - 0.001)
+    points = np.array([[rim - 0.001, 0.0, CUP_HEIGHT - 0.001], [rim + 0.001, 0.0, CUP_HEIGHT - 0.001]])
+    assert Pour.inside_cup(points).tolist() == [True, False]
+    # At reset every ball has settled inside the cup.
+    assert env.ball_counts() == (24, 0)
+    env.close()
+
+
 def test_light_configs_module_does_not_import_robosuite():
     import subprocess
     import sys
