@@ -97,11 +97,11 @@ class PourDemonstrator(Demonstrator):
     episode's desired flow, or when the balls in the cup start to slide towards the lip (the frictionless
     pile tends to slide out as a block; holding at `slide_speed` meters it). Once the balls out of the
     cup, plus those about to leave (inside, but outside it `lookahead` seconds ahead at their velocity),
-    reach the requested count, it *pauses*: turns the cup back by `pause_backoff`
-    with the wrist, about the hand, so that the lip rises at once and the flow stops, and waits until
-    the balls settle. If more than `top_up` balls are still missing it tilts again (briskly back to
-    where the balls flowed, then slowly) to top up; otherwise, or when less than `final_time` of the
-    episode is left, it straightens the cup. The speeds and the desired flow are drawn per episode.
+    reach the requested count, it *pauses*: turns the cup back by `pause_backoff` with the wrist, about
+    the hand, so that the lip rises at once and the flow stops, and waits until the balls settle. If
+    more than `top_up` balls are still missing it tilts again (briskly back to where the balls flowed,
+    then slowly) to top up; otherwise, or when less than `final_time` of the episode is left, it
+    straightens the cup. The speeds and the desired flow are drawn per episode.
 
     Args:
         carry_range: Range of the carry duration, s.
@@ -214,8 +214,16 @@ class PourDemonstrator(Demonstrator):
         return balls_out, int(leaving.sum()), flow, slide
 
     def braked(self, speed: float, distance: float) -> float:
-        """`speed`, slowed so that the tilt can stop within `distance` (rad) at the largest acceleration."""
-        return min(speed, np.sqrt(2 * self.max_tilt_acceleration * max(distance, 0.0)), distance / self.dt)
+        """`speed`, slowed so that the tilt can stop within `distance` (rad) while its rate changes by at
+        most `s = max_tilt_acceleration · dt` per step: stopping from `v` takes at most
+        `(v²/2s + v/2 + s/8)·dt`; the last step covers what is left."""
+        step = self.max_tilt_acceleration * self.dt
+        distance = max(distance, 0.0)
+        margin = max(distance - step * self.dt / 8, 0.0)
+        stoppable = max(
+            step * (np.sqrt(0.25 + 2 * margin / (step * self.dt)) - 0.5), min(step, distance / self.dt)
+        )
+        return min(speed, stoppable, distance / self.dt)
 
     def tilt_rate(self) -> float:
         """Tilt rate (rad/s) of the current phase, from what the demonstrator sees of the balls."""

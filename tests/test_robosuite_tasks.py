@@ -159,3 +159,24 @@ def test_demonstrator_succeeds_on_fixed_seeds(config):
         outcomes.append(info["is_success"])
     env.close()
     assert all(outcomes), outcomes
+
+
+def test_pour_demonstrator_tilts_within_its_limits_and_ends_upright():
+    cfg = RobosuitePourConfig()
+    env, demonstrator = cfg.make_env(), cfg.make_demonstrator()
+    observation, info = env.reset(seed=7)
+    demonstrator.reset(env, observation, info, np.random.default_rng(7))
+    tilts, phases, done = [0.0], set(), False
+    while not done:
+        action = demonstrator.act(observation)
+        assert np.all(np.isfinite(action)) and np.all(np.abs(action[:7]) <= cfg.max_joint_velocity + 1e-6)
+        tilts.append(demonstrator.tilt)
+        phases.add(demonstrator.phase)
+        observation, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+    env.close()
+    rates = np.diff(tilts) / demonstrator.dt
+    assert np.abs(np.diff(rates)).max() <= demonstrator.max_tilt_acceleration * demonstrator.dt + 1e-9
+    assert min(tilts) >= -1e-6 and max(tilts) <= demonstrator.max_tilt + 1e-6
+    assert phases >= {"pour", "pause", "straighten"} and abs(tilts[-1]) < 1e-3
+    assert info["is_success"], info
