@@ -228,7 +228,6 @@ class PourDemonstrator(Demonstrator):
     def tilt_rate(self) -> float:
         """Tilt rate (rad/s) of the current phase, from what the demonstrator sees of the balls."""
         balls_out, leaving, flow, slide = self.watch_balls()
-        back = -self.braked(self.straighten_speed, self.tilt)
         if self.phase != "straighten" and self.t >= self.end_time:
             self.phase = "straighten"
         if self.phase == "pour" and balls_out + leaving >= self.target_out:
@@ -237,7 +236,7 @@ class PourDemonstrator(Demonstrator):
         if self.phase == "pause" and self.tilt <= self.pause_tilt and leaving == 0 and flow == 0:
             self.phase = "pour" if balls_out < self.target_out - self.top_up else "straighten"
         if self.phase == "straighten":
-            return back
+            return -self.braked(self.straighten_speed, self.tilt)
         if self.phase == "pause":
             return -self.braked(self.straighten_speed, self.tilt - self.pause_tilt)
         if self.tilt < max(self.approach_tilt, self.flow_tilt - self.pause_backoff / 2):
@@ -258,9 +257,9 @@ class PourDemonstrator(Demonstrator):
         if rate < 0:
             lip_from_hand = Rotation.from_rotvec(self.tilt * self.axis).apply(self.lip_from_hand)
             lip_velocity = np.cross(rate * self.axis, lip_from_hand)
-        position = self.carry.position(self.t) + self.lift
-        carry_velocity = (self.carry.position(self.t + self.dt) - position + self.lift) / self.dt
-        velocity = carry_velocity + lip_velocity
+        carry = self.carry.position(self.t)
+        position = carry + self.lift
+        velocity = (self.carry.position(self.t + self.dt) - carry) / self.dt + lip_velocity
         self.lift = self.lift + lip_velocity * self.dt
         self.tilt += rate * self.dt
         self.t += self.dt
