@@ -204,13 +204,13 @@ class PourDemonstrator(Demonstrator):
         """
         balls = self.env.ball_positions()
         velocity, self.previous_balls = (balls - self.previous_balls) / self.dt, balls
-        in_cup = self.env.inside_cup(self.env.cup_frame(balls))
-        leaving = in_cup & ~self.env.inside_cup(self.env.cup_frame(balls + self.lookahead * velocity))
+        local, local_velocity = self.env.cup_frame(balls), velocity @ self.env.cup_pose()[1]
+        in_cup = self.env.inside_cup(local)
+        leaving = in_cup & ~self.env.inside_cup(local + self.lookahead * local_velocity)
         balls_out = self.env.num_balls - int(in_cup.sum())
         self.history.append(balls_out)
         flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
-        towards_lip = velocity[in_cup] @ self.env.cup_pose()[1][:, 0]
-        slide = float(np.median(towards_lip)) if in_cup.any() else 0.0
+        slide = float(np.median(local_velocity[in_cup, 0])) if in_cup.any() else 0.0
         return balls_out, int(leaving.sum()), flow, slide
 
     def braked(self, speed: float, distance: float) -> float:
