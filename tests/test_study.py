@@ -63,7 +63,7 @@ def test_bars_figure_whiskers_when_the_mean_lies_outside_the_percentiles(tmp_pat
     from lerobot_latent.studies.rollouts import Trial
 
     def trial(time_s: float) -> Trial:
-        return Trial(0, True, time_s, 1.0, 0.1, np.zeros((2, 3)))
+        return Trial(0, True, time_s, 1.0, 0.1, np.zeros((2, 3)), np.zeros((2, 8)))
 
     trials = {"cvae": [trial(1.0)] * 19 + [trial(100.0)], "high_assist": [trial(2.0)] * 20}
     assert bars_figure(trials, tmp_path / "bars.png").stat().st_size > 5_000

@@ -110,6 +110,8 @@ class EpisodeRecord:
         latent: Stick input per observation, `(T + 1, axes)` once stacked.
         buttons: Buttons per observation, `(T + 1, 3)`.
         end_effector: End-effector position per observation, `(T + 1, k)`.
+        robot_state: The robot's state per observation (`agent_pos`: what the policy is conditioned on),
+            `(T + 1, d)`; empty for tasks whose observation has no `agent_pos`.
         success: `info["is_success"]` per observation.
         done_pressed: Whether the episode ended by the done button.
     """
@@ -120,6 +122,7 @@ class EpisodeRecord:
     latent: list[np.ndarray] = field(default_factory=list)
     buttons: list[np.ndarray] = field(default_factory=list)
     end_effector: list[np.ndarray] = field(default_factory=list)
+    robot_state: list[np.ndarray] = field(default_factory=list)
     success: list[bool] = field(default_factory=list)
     done_pressed: bool = False
 
@@ -232,6 +235,8 @@ class OperatorEnv(gym.Wrapper):
         record.latent.append(command.latent)
         record.buttons.append(command.buttons)
         record.end_effector.append(end_effector)
+        if "agent_pos" in observation:
+            record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
         record.success.append(info["is_success"])
         observation = {**observation, **operator_observation(command.latent, command.buttons)}
         return observation, info, bool(command.buttons[DONE] > 0.5)

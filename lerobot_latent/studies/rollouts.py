@@ -38,6 +38,7 @@ class Trial:
     joystick_input: float
     trajectory_length_m: float
     path: np.ndarray
+    robot_states: np.ndarray
 
 
 def measure(record: EpisodeRecord, dt: float) -> Trial:
@@ -50,6 +51,7 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         joystick_input=record.joystick_input(dt),
         trajectory_length_m=record.trajectory_length(),
         path=np.asarray(record.end_effector),
+        robot_states=np.asarray(record.robot_state),
     )
 
 

@@ -116,6 +116,12 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
     return "\n".join(lines) + "\n"
 
 
+def trial_json(trial: Trial) -> dict:
+    """One trial for `trials.json`: its measures and end-effector path (the robot states are left out)."""
+    fields = {f.name: getattr(trial, f.name) for f in dataclasses.fields(trial) if f.name != "robot_states"}
+    return fields | {"path": trial.path.tolist()}
+
+
 def run_study(cfg: StudyConfig) -> dict:
     """Run the study and write its outputs; return the results."""
     output_dir = prepare_output_dir(cfg)
@@ -133,9 +139,7 @@ def run_study(cfg: StudyConfig) -> dict:
     )
     markdown = results_markdown(results, trials, header)
     (output_dir / "results.md").write_text(markdown)
-    per_trial = {
-        name: [dataclasses.asdict(t) | {"path": t.path.tolist()} for t in ts] for name, ts in trials.items()
-    }
+    per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     (output_dir / "trials.json").write_text(json.dumps(per_trial))
     bars_figure(trials, output_dir / "measures.png")
     trajectories_figure(trials, ("high_assist", "cvae"), output_dir / "trajectories.png")
