@@ -63,7 +63,9 @@ def test_operator_input_reaches_the_policy_unchanged_through_lerobot_rollout(cae
             }
             expected = post(policy.select_action(pre(batch))).numpy()[0]
             np.testing.assert_allclose(executed[i, t], expected, atol=1e-5)
+            np.testing.assert_allclose(record.robot_state[t], observation["agent_pos"], atol=1e-6)
             observation, *_ = raw.step(executed[i, t])
+        assert len(record.robot_state) == 16
 
 
 def test_policy_latent_dim_unlike_operator_axes_is_a_clear_error(cae_checkpoint):

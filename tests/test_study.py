@@ -18,7 +18,10 @@ def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
     run_study(cfg)
     out = tmp_path / "eating"
     results = json.loads((out / "results.json").read_text())
-    assert set(results) == {*CONDITIONS, "tests"}
+    assert set(results) == {*CONDITIONS, "tests", "out_of_distribution", "out_of_distribution_threshold"}
+    for condition in CONDITIONS:
+        counts = results["out_of_distribution"][condition]
+        assert counts["trials"] == 2 and 0 <= counts["failed_after_leaving"] <= counts["left"] <= 2
     for condition in CONDITIONS:
         assert set(results[condition]) == set(MEASURES)
         for value in results[condition].values():
@@ -34,7 +37,7 @@ def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
         test["df"] == 2 and test["a"] == "high_assist" and test["b"] == "cvae" for test in results["tests"]
     )
     table = (out / "results.md").read_text()
-    assert "paper: 44/50" in table and "t(158) = 9.39" in table
+    assert "paper: 44/50" in table and "t(158) = 9.39" in table and "trials that left" in table
     for figure in ("measures.png", "trajectories.png"):
         assert (out / figure).stat().st_size > 10_000
     run = json.loads((out / "run.json").read_text())

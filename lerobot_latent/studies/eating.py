@@ -79,7 +79,8 @@ def feed_env_config(
 
 
 def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
-    """Record Feed, train the cVAE, align it with the stick; return its checkpoint and the alignment."""
+    """Record Feed, train the cVAE, align it with the stick; return its checkpoint and what was trained
+    (metrics, alignment and the dataset's root)."""
     root = output_dir / "datasets" / "robosuite_feed"
     if not root.exists():
         record_dataset(
@@ -104,7 +105,7 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     path = output_dir / "models" / "cvae"
     for part in (result.policy, result.preprocessor, result.postprocessor):
         part.save_pretrained(path)
-    return path, {"train": result.metrics, "alignment": alignment}
+    return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(root)}
 
 
 def run_eating(

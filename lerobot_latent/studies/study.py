@@ -19,12 +19,15 @@ from dataclasses import dataclass, field
 import datasets
 import torch
 from lerobot.configs import parser
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.evaluation.reproduce import prepare_output_dir
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
+from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
 from lerobot_latent.studies.rollouts import Trial
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 
@@ -78,14 +81,16 @@ class StudyConfig:
             raise ValueError(f"--eating.time_limit_s must be positive, got {self.eating.time_limit_s}.")
 
 
-def results_of(trials: dict[str, list[Trial]]) -> dict:
-    """`results.json`: per-condition summaries and the paper's t-tests."""
+def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
+    """`results.json`: per-condition summaries, the paper's t-tests and the out-of-distribution counts."""
     values = {
         name: {measure: measure_values(condition, measure).tolist() for measure in MEASURES}
         for name, condition in trials.items()
     }
     results = summarize_conditions(values)
     results["tests"] = [t_test(values, measure, "high_assist", "cvae") for measure in TESTED]
+    results["out_of_distribution"] = out_of_distribution(trials, coverage)
+    results["out_of_distribution_threshold"] = coverage.threshold
     return results
 
 
@@ -113,6 +118,9 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
             f"| {test['measure']} | t({test['df']}) = {test['t']:.2f}, p = {test['p']:.3g} | "
             f"t(158) = {paper_t}, {paper_p} |"
         )
+    lines += out_of_distribution_markdown(
+        results["out_of_distribution"], results["out_of_distribution_threshold"]
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -127,7 +135,8 @@ def run_study(cfg: StudyConfig) -> dict:
     output_dir = prepare_output_dir(cfg)
     start = time.perf_counter()
     trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
-    results = results_of(trials)
+    dataset = LeRobotDataset("local/robosuite_feed", root=trained["dataset_root"])
+    results = results_of(trials, StateCoverage.from_dataset(dataset))
     elapsed = time.perf_counter() - start
     (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
