@@ -23,6 +23,7 @@ from lerobot.configs import parser  # noqa: E402
 from lerobot.configs.default import DatasetConfig  # noqa: E402
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
+from lerobot_latent.cli import run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS  # noqa: E402
 from lerobot_latent.policies.latent_action.model_card import MODEL_NAMES  # noqa: E402
@@ -178,7 +179,7 @@ def demo(cfg: DemoConfig) -> dict:
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     datasets.disable_progress_bars()
-    demo()
+    run_cli(demo)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from pathlib import Path
 import datasets
 from lerobot.configs import parser
 
+from lerobot_latent.cli import run_cli
 from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
@@ -178,7 +179,7 @@ def reproduce_cli(cfg: ReproduceConfig) -> dict:
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     datasets.disable_progress_bars()
-    reproduce_cli()
+    run_cli(reproduce_cli)
 
 
 if __name__ == "__main__":

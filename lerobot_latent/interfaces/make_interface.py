@@ -21,6 +21,7 @@ from lerobot.envs.utils import env_to_policy_features
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
 import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env types)
+from lerobot_latent.cli import run_cli
 from lerobot_latent.policies.end_effector import EndEffectorConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 
@@ -84,7 +85,7 @@ def make_interface(policy: EndEffectorConfig, env: EnvConfig, output_dir: Path |
 
 
 @parser.wrap()
-def main(cfg: MakeInterfaceConfig) -> None:
+def make_interface_cli(cfg: MakeInterfaceConfig) -> None:
     if cfg.policy is None:
         raise ValueError(
             "Choose the interface with --policy.type=end_effector or --policy.type=shared_autonomy."
@@ -94,6 +95,10 @@ def main(cfg: MakeInterfaceConfig) -> None:
     path = make_interface(cfg.policy, cfg.env, cfg.output_dir)
     logging.info(f"Saved the {cfg.policy.type} interface to {path}")
     print(path)
+
+
+def main() -> None:
+    run_cli(make_interface_cli)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
+from lerobot_latent.cli import run_cli
 from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.episodes import (
@@ -272,7 +273,7 @@ def record(cfg: RecordConfig) -> LeRobotDataset | None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO)
     datasets.disable_progress_bars()  # keep our one tqdm bar readable
-    record()
+    run_cli(record)
 
 
 if __name__ == "__main__":

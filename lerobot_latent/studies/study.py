@@ -21,6 +21,7 @@ import torch
 from lerobot.configs import parser
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_latent.cli import run_cli
 from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.evaluation.reproduce import prepare_output_dir
 from lerobot_latent.operators.base import OperatorConfig
@@ -167,7 +168,7 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     datasets.disable_progress_bars()
     torch.set_num_threads(1)
-    study_cli()
+    run_cli(study_cli)
 
 
 if __name__ == "__main__":

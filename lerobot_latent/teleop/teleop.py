@@ -47,6 +47,7 @@ from tqdm import tqdm
 
 import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env types)
 from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
+from lerobot_latent.cli import run_cli
 from lerobot_latent.interfaces.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.operators.base import Operator, OperatorConfig, OperatorInput, OperatorView
 from lerobot_latent.recording.episodes import save_episode
@@ -332,7 +333,7 @@ def teleop(cfg: TeleopConfig) -> SessionResult:
 def main() -> None:
     init_logging()
     register_third_party_plugins()
-    teleop()
+    run_cli(teleop)
 
 
 if __name__ == "__main__":

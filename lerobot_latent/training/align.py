@@ -25,6 +25,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import OBS_STATE
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
+from lerobot_latent.cli import run_cli
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.teleop.checkpoint import load_checkpoint
 from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
@@ -113,7 +114,7 @@ def align_cli(cfg: AlignConfig) -> dict:
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
-    align_cli()
+    run_cli(align_cli)
 
 
 if __name__ == "__main__":

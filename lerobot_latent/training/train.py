@@ -35,6 +35,7 @@ from lerobot_latent.checkpoints.validation import (
     root_cause,
     validate_checkpoint,
 )
+from lerobot_latent.cli import run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 from lerobot_latent.training.trainer import TrainResult, train_latent_policy
@@ -237,7 +238,7 @@ def main() -> None:
     # `--policy.type=latent_action` is the only choice, so it is implied unless a checkpoint is given.
     if not any(arg.startswith(("--policy.type", "--policy.path", "--config_path")) for arg in sys.argv[1:]):
         sys.argv.insert(1, "--policy.type=latent_action")
-    train()
+    run_cli(train)
 
 
 if __name__ == "__main__":

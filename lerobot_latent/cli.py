@@ -1,0 +1,40 @@
+"""What every `lerobot-latent-*` command shares: a flag its config refuses ends with that message.
+
+draccus wraps a config's own `__post_init__` error in "Couldn't instantiate class ... using the given
+arguments" and prints a long traceback; `run_cli` shows the config's message instead (the flag and its
+fix) and exits with status 2, as argparse does for a bad argument; so do draccus' own complaints (a
+missing or unknown field). Other errors keep their traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+from draccus.utils import ParsingError
+
+T = TypeVar("T")
+
+
+def config_error(error: ParsingError) -> Exception | None:
+    """What to tell the user: the `ValueError` a config raised while draccus built it, or draccus' own
+    complaint (a missing or unknown field); `None` for any other failure (a bug keeps its traceback)."""
+    while isinstance(error.__cause__, ParsingError):
+        error = error.__cause__
+    if error.__cause__ is None:
+        return error
+    return error.__cause__ if isinstance(error.__cause__, ValueError) else None
+
+
+def run_cli(cli: Callable[[], T]) -> T:
+    """Run a draccus-wrapped command; a refused config prints `<command>: error: <message>`, exit 2."""
+    try:
+        return cli()
+    except ParsingError as error:
+        refused = config_error(error)
+        if refused is None:
+            raise
+        print(f"{Path(sys.argv[0]).name}: error: {refused}", file=sys.stderr)
+        raise SystemExit(2) from None
