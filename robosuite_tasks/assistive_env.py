@@ -256,6 +256,12 @@ class AssistiveEnv(ManipulationEnv):
         self.sim.forward()
         return position
 
+    @property
+    def tool_tip_site(self) -> str:
+        """The site at the held tool's working end, whose motion a person watches (tasks name theirs; the
+        gripper's grip site otherwise)."""
+        return self.grip_site
+
     def site_pose(self, site: str) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of a site."""
         site_id = self.sim.model.site_name2id(site)

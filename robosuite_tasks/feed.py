@@ -114,6 +114,11 @@ class Feed(AssistiveEnv):
         """Center of the top face of the intended morsel."""
         return self.morsel_positions()[self.goal_index] + [0.0, 0.0, MORSEL_HALF_SIZE]
 
+    @property
+    def tool_tip_site(self) -> str:
+        """The fork's tine tips."""
+        return self.tip_site
+
     def tip_position(self) -> np.ndarray:
         """World position of the fork's tine tips."""
         return self.site_pose(self.tip_site)[0]

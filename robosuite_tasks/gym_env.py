@@ -145,6 +145,15 @@ class AssistiveTaskEnv(gym.Env):
     def close(self) -> None:
         self.task_env.close()
 
+    def end_effectors(self, q: np.ndarray) -> np.ndarray:
+        """World position of the tool tip (`AssistiveEnv.tool_tip_site`) if the arm stood at each of the
+        `agent_pos` rows `q` `(..., 8)`: shape `(..., 1, 3)` (forward kinematics; the simulation state is
+        restored)."""
+        q = np.asarray(q, dtype=np.float64)
+        site = self.task_env.tool_tip_site
+        tips = [self.task_env.site_position_at(row[:7], site) for row in q.reshape(-1, q.shape[-1])]
+        return np.stack(tips).reshape(*q.shape[:-1], 1, 3)
+
     @property
     def vector_features(self) -> dict[str, VectorFeature]:
         """What `agent_pos`, `environment_state` and the action hold (see

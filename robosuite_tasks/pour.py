@@ -205,6 +205,11 @@ class Pour(AssistiveEnv):
         offset = 2 * ring * np.sin(np.pi / (2 * n))  # horizontal distance to the nearest ball below
         return n, ring, float(np.sqrt(spacing**2 - offset**2))
 
+    @property
+    def tool_tip_site(self) -> str:
+        """The cup's lip, over which it pours."""
+        return self.lip_site
+
     def cup_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position of the cup's origin (bottom center) and its rotation matrix."""
         return (

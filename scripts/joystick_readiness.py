@@ -6,7 +6,10 @@ proportionality on the default Sine task (or another task's dataset), on held-ou
 
 Records the task's default dataset (unless `--root` holds one), trains the model with the fast trainer's
 defaults, and prints, on the trainer's held-out test episodes (the last measure for Sine only):
-- ‖φ(0, s)‖ relative to the median demonstrated ‖a‖ (target ≤ 5%);
+- zero input: ‖φ(0, s)‖ relative to the median demonstrated ‖a‖, over all frames and over the frames
+  that move (target ≤ 5%: the moving frames are the measure for tasks whose demonstrations hold still,
+  e.g. Feed after its reach), and in task terms the tool-tip speed (m/s, target ≤ 5% of the median
+  moving demonstrated speed) and joint speed (rad/s) at z = 0;
 - the fraction of held-out demonstrations whose input lies within ±1 (target ≥ 99%);
 - at 25 states along the wave, whether the end-effector motion is monotone in z over 21 inputs in
   [−1, 1], the largest step relative to the average step (target ≤ 2), and the slope at zero relative
@@ -24,12 +27,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type)
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, consistency_states, one_step
-from lerobot_latent.evaluation.joystick import (
-    proportionality,
-    reachable_fraction,
-    stop_command,
-    zero_input_ratio,
-)
+from lerobot_latent.evaluation.joystick import proportionality, reachable_fraction, zero_input_measures
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
@@ -63,8 +61,18 @@ def main() -> None:
     states = columns[OBS_STATE].double().numpy()
     normalized = result.preprocessor(dict(columns))
     print(f"{args.model} on {args.task}: test MSE {result.metrics['test_mse']:.3e}, {len(states)} held-out")
-    zero = zero_input_ratio(decoder, states, columns[ACTION].numpy(), stop_command(decoder))
-    print(f"  zero input: ‖φ(0, s)‖ = {zero:.2%} of the median demonstrated ‖a‖")
+    zero = zero_input_measures(decoder, env, states, columns[ACTION].double().numpy())
+    print(
+        f"  zero input: ‖φ(0, s)‖ = {zero['zero_input_ratio']:.2%} of the median demonstrated ‖a‖, "
+        f"{zero['zero_input_moving_ratio']:.2%} of the median over the {zero['moving_fraction']:.0%} of "
+        "frames that move"
+    )
+    print(
+        f"  zero input in task terms: tool tip {zero['zero_tip_speed'] * 1e3:.2f} mm/s "
+        f"({zero['zero_tip_speed_ratio']:.2%} of the median moving demonstration's "
+        f"{zero['moving_tip_speed'] * 1e3:.1f} mm/s), joints {zero['zero_joint_speed']:.4f} rad/s "
+        f"(demonstrations: {zero['moving_joint_speed']:.3f} rad/s)"
+    )
     reachable = reachable_fraction(result.policy, normalized[OBS_STATE], normalized[ACTION])
     print(f"  held-out demonstrations within ±1: {reachable:.1%}")
     if args.task != "planar_sine":

@@ -8,8 +8,16 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_latent import LatentController
 from lerobot_latent.evaluation.decoder import LatentDecoder
-from lerobot_latent.evaluation.joystick import proportionality, reachable_fraction, zero_input_ratio
+from lerobot_latent.evaluation.joystick import (
+    moving_frames,
+    proportionality,
+    reachable_fraction,
+    zero_input_measures,
+    zero_input_ratio,
+    zero_input_speeds,
+)
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.checkpoint import load_checkpoint
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.trainer import train_latent_policy
@@ -133,3 +141,54 @@ def test_zero_input_ratio_measures_from_the_stop_command():
     assert zero_input_ratio(decoder, np.zeros((2, 5)), actions) == pytest.approx(
         0.1 / np.median([1.005, 1.02, 1.077]), rel=1e-2
     )
+
+
+def test_moving_ratio_ignores_the_frames_that_hold_still():
+    """Half the demonstrations hold still: the median over all frames is ~0 and the old ratio huge; the
+    moving frames' median is the motion's scale."""
+    decoder = _Line(lambda z: z + 0.01)
+    actions = np.zeros((7, 5))
+    actions[:3, 0] = [0.1, 0.2, 0.4]
+    actions[3:, 0] = [0.0, 0.001, 0.002, 0.002]  # below 5% of the fastest (0.02): holding still
+    stop = np.zeros(5)
+    np.testing.assert_array_equal(moving_frames(actions, stop), [True] * 3 + [False] * 4)
+    assert zero_input_ratio(decoder, np.zeros((2, 5)), actions, stop) == pytest.approx(0.01 / 0.002)
+    assert zero_input_ratio(decoder, np.zeros((2, 5)), actions, stop, moving_only=True) == pytest.approx(0.05)
+    # Without still frames both normalizations agree.
+    assert zero_input_ratio(decoder, np.zeros((2, 5)), actions[:3], stop) == pytest.approx(
+        zero_input_ratio(decoder, np.zeros((2, 5)), actions[:3], stop, moving_only=True)
+    )
+
+
+def test_zero_input_speeds_follow_the_arm_kinematics():
+    """φ(0, s) turns the first joint at 0.1 rad/s: the tip moves at 0.1 rad/s × its distance from the
+    base; a demonstration at 1 rad/s on the same joint moves it ten times as fast."""
+    env = PlanarSineEnvConfig().make_env().unwrapped
+    states = np.array([[0.3, 0.2, -0.1, 0.4, 0.1], [1.0, -0.5, -0.5, 0.2, 0.0]])
+    actions = np.zeros((2, 5))
+    actions[:, 0] = 1.0
+    speeds = zero_input_speeds(_Line(lambda z: z + 0.1), env, states, actions, np.zeros(5), env.dt)
+    reach = np.linalg.norm(env.end_effectors(states)[:, 0], axis=-1)
+    assert speeds["zero_joint_speed"] == pytest.approx(0.1)
+    assert speeds["moving_joint_speed"] == pytest.approx(1.0)
+    assert speeds["zero_tip_speed"] == pytest.approx(0.1 * reach.mean(), rel=1e-3)
+    assert speeds["moving_tip_speed"] == pytest.approx(np.median(reach), rel=0.05)
+    assert speeds["zero_tip_speed_ratio"] == pytest.approx(
+        speeds["zero_tip_speed"] / speeds["moving_tip_speed"]
+    )
+    still = zero_input_speeds(_Line(lambda z: z), env, states, actions, np.zeros(5), env.dt)
+    assert still["zero_tip_speed"] == 0.0 and still["zero_joint_speed"] == 0.0
+
+
+def test_zero_input_measures_of_a_trained_model(sine_dataset, columns):
+    """The reported set, on a trained cVAE: Sine never holds still, so the two ratios agree, and zero
+    input keeps the tip far slower than the demonstrations."""
+    result = _train(sine_dataset, "cvae")
+    decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, MAX_JOINT_VELOCITY)
+    env = PlanarSineEnvConfig().make_env().unwrapped
+    states, actions = columns[OBS_STATE].double().numpy()[::10], columns[ACTION].double().numpy()[::10]
+    measures = zero_input_measures(decoder, env, states, actions)
+    assert measures["moving_fraction"] == 1.0
+    assert measures["zero_input_moving_ratio"] == pytest.approx(measures["zero_input_ratio"])
+    assert measures["zero_tip_speed_ratio"] < 0.05
+    assert 0 < measures["moving_tip_speed"] < 1.0

@@ -10,7 +10,17 @@ from lerobot_latent.evaluation.reproduce import ReproduceConfig
 
 TASKS = ["planar_sine", "planar_rotate", "planar_circle", "planar_reach"]
 MODELS = ["pca", "ae", "vae", "cae", "cvae"]
-JOYSTICK = {"zero_input_ratio", "reachable_fraction"}
+JOYSTICK = {
+    "zero_input_ratio",
+    "zero_input_moving_ratio",
+    "moving_fraction",
+    "zero_joint_speed",
+    "zero_tip_speed",
+    "moving_joint_speed",
+    "moving_tip_speed",
+    "zero_tip_speed_ratio",
+    "reachable_fraction",
+}
 PROPORTIONAL = {"monotone_fraction", "max_step_ratio", "zero_slope_ratio"}
 EXPECTED = {
     "planar_sine": {"recon_rel_pca", "control_rel_pca", "r2", *JOYSTICK, *PROPORTIONAL},

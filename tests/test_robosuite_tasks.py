@@ -181,3 +181,28 @@ def test_pour_demonstrator_tilts_within_its_limits_and_ends_upright():
     assert min(tilts) >= -1e-6 and max(tilts) <= demonstrator.max_tilt + 1e-6
     assert phases >= {"pour", "pause", "straighten"} and abs(tilts[-1]) < 1e-3
     assert info["is_success"], info
+
+
+def test_end_effectors_are_the_tool_tip_at_any_arm_state(task):
+    """Forward kinematics of the tool tip (Feed: the fork's tines, Pour: the cup's lip) at a given state,
+    leaving the simulation where it was."""
+    name, _, env = task
+    unwrapped = env.unwrapped
+    first, _ = env.reset(seed=1)
+    expected = {"Feed": "tip", "Pour": "lip", "Grasp": "grip_site"}[name]
+    assert unwrapped.task_env.tool_tip_site.endswith(expected)
+    tip = unwrapped.task_env.site_pose(unwrapped.task_env.tool_tip_site)[0]
+    np.testing.assert_allclose(unwrapped.end_effectors(first["agent_pos"])[0], tip, atol=1e-5)
+    if name == "Feed":
+        np.testing.assert_allclose(tip, first["environment_state"][:3], atol=1e-5)
+    for _ in range(5):
+        moved, *_ = env.step(np.array([0.5, 0.5, 0, 0, 0, 0.5, 0, 1], dtype=np.float32))
+    sim = unwrapped.task_env.sim
+    qpos = np.array(sim.data.qpos)
+    sim.forward()  # after a step, positions lag the joints by the last physics substep
+    now = unwrapped.task_env.site_pose(unwrapped.task_env.tool_tip_site)[0]
+    assert np.linalg.norm(now - tip) > 0.01
+    both = unwrapped.end_effectors(np.stack([first["agent_pos"], moved["agent_pos"]]))
+    assert both.shape == (2, 1, 3)
+    np.testing.assert_allclose(both[:, 0], [tip, now], atol=1e-5)
+    np.testing.assert_array_equal(sim.data.qpos, qpos)

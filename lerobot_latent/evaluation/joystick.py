@@ -1,5 +1,12 @@
 """Joystick-readiness of a latent action (paper §III: controllable, consistent, *scalable*): zero input
-stops the arm, full deflection covers the demonstrations, and the motion is proportional in between."""
+stops the arm, full deflection covers the demonstrations, and the motion is proportional in between.
+
+"Zero input stops" is measured against the demonstrations' *moving* frames as well as all of them:
+demonstrations that hold still (Feed waits above the morsel after its reach) make the median
+demonstrated action tiny, and a ratio to it large however still the arm is. `zero_input_speeds` states
+the same in task terms: the joint speed (rad/s) and tool-tip speed (m/s) at z = 0 against the
+demonstrations' moving speeds.
+"""
 
 from __future__ import annotations
 
@@ -11,30 +18,118 @@ import torch
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.policies.latent_action import LatentActionPolicy
 
+#: A demonstrated frame *moves* if its action is farther from the stop command than this fraction of the
+#: farthest demonstrated action (the fastest demonstrated motion, which full deflection reaches).
+MOVING_FRACTION = 0.05
+
+
+def moving_frames(
+    demonstrated_actions: np.ndarray, stop: np.ndarray, fraction: float = MOVING_FRACTION
+) -> np.ndarray:
+    """Boolean mask of the demonstrated frames that move: `‖a − stop‖ > fraction · max ‖a − stop‖`."""
+    distance = np.linalg.norm(demonstrated_actions - stop, axis=-1)
+    return distance > fraction * distance.max()
+
+
+def zero_actions(decoder: LatentDecoder, states: np.ndarray) -> np.ndarray:
+    """φ(0, s) at each of `states`, float64."""
+    with torch.no_grad():
+        latent = torch.zeros(len(states), decoder.latent_dim)
+        return decoder(latent, torch.as_tensor(states, dtype=torch.float32)).double().numpy()
+
 
 def zero_input_ratio(
     decoder: LatentDecoder,
     states: np.ndarray,
     demonstrated_actions: np.ndarray,
     stop: np.ndarray | None = None,
+    moving_only: bool = False,
 ) -> float:
     """Mean distance of φ(0, s) from the stop command over `states`, relative to the median distance of
-    the demonstrated actions from it (0: zero input stops).
+    the demonstrated actions from it (0: zero input stops); with `moving_only`, the median over the
+    demonstrated frames that move (`moving_frames`), which is the same when no frame holds still.
 
     The stop command is zero, clipped into the action limits (`stop`, default zero): an entry that never
     passes through zero, such as a gripper button held at +1, stops at its nearest demonstrated value.
     """
     stop = np.zeros(demonstrated_actions.shape[-1]) if stop is None else np.asarray(stop, dtype=np.float64)
-    with torch.no_grad():
-        latent = torch.zeros(len(states), decoder.latent_dim)
-        action = decoder(latent, torch.as_tensor(states, dtype=torch.float32)).double().numpy()
-    typical = np.median(np.linalg.norm(demonstrated_actions - stop, axis=-1))
-    return float(np.linalg.norm(action - stop, axis=-1).mean() / typical)
+    distance = np.linalg.norm(demonstrated_actions - stop, axis=-1)
+    if moving_only:
+        distance = distance[moving_frames(demonstrated_actions, stop)]
+    return float(np.linalg.norm(zero_actions(decoder, states) - stop, axis=-1).mean() / np.median(distance))
+
+
+def joint_indices(env) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the arm's joints in the action (its entries in rad/s) and in the state (the entries of
+    the same names), from the env's `vector_features`."""
+    action, state = env.vector_features["action"], env.vector_features["agent_pos"]
+    in_action = [i for i, unit in enumerate(action.units) if unit == "rad/s"]
+    missing = [action.names[i] for i in in_action if action.names[i] not in state.names]
+    if not in_action or missing:
+        raise ValueError(
+            f"{type(env).__name__}: the action needs joint velocities (rad/s) named like the state's joint "
+            f"positions; missing from the state: {missing or 'no rad/s entries in the action'}."
+        )
+    return np.array(in_action), np.array([state.names.index(action.names[i]) for i in in_action])
+
+
+def motion_speeds(env, states: np.ndarray, actions: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint speed (rad/s, norm over the arm's joints) and tool-tip speed (m/s, fastest tip of
+    `env.end_effectors`) of each action at its state, over one control period `dt`."""
+    in_action, in_state = joint_indices(env)
+    joints = actions[:, in_action]
+    following = np.array(states, dtype=np.float64)
+    following[:, in_state] += joints * dt
+    moved = env.end_effectors(following) - env.end_effectors(np.asarray(states, dtype=np.float64))
+    return np.linalg.norm(joints, axis=-1), np.linalg.norm(moved, axis=-1).max(axis=-1) / dt
+
+
+def zero_input_speeds(
+    decoder: LatentDecoder,
+    env,
+    states: np.ndarray,
+    demonstrated_actions: np.ndarray,
+    stop: np.ndarray,
+    dt: float,
+) -> dict[str, float]:
+    """Zero input in task terms, at the demonstrated `states` (paired with `demonstrated_actions`):
+
+    - `zero_joint_speed`, `zero_tip_speed`: mean joint speed (rad/s) and tool-tip speed (m/s) under
+      φ(0, s), from the env's kinematics (`env.end_effectors`, `vector_features`);
+    - `moving_joint_speed`, `moving_tip_speed`: the median speeds of the demonstrated frames that move;
+    - `zero_tip_speed_ratio`: `zero_tip_speed / moving_tip_speed` (0: zero input holds the tool still).
+    """
+    zero_joint, zero_tip = motion_speeds(env, states, zero_actions(decoder, states), dt)
+    moving = moving_frames(demonstrated_actions, stop)
+    joint, tip = motion_speeds(env, states[moving], demonstrated_actions[moving], dt)
+    result = {
+        "zero_joint_speed": float(zero_joint.mean()),
+        "zero_tip_speed": float(zero_tip.mean()),
+        "moving_joint_speed": float(np.median(joint)),
+        "moving_tip_speed": float(np.median(tip)),
+    }
+    result["zero_tip_speed_ratio"] = result["zero_tip_speed"] / result["moving_tip_speed"]
+    return result
 
 
 def stop_command(decoder: LatentDecoder) -> np.ndarray:
     """The decoder's stop command: zero clipped into its action limits."""
     return torch.clamp(torch.zeros_like(decoder.low), decoder.low, decoder.high).double().numpy()
+
+
+def zero_input_measures(
+    decoder: LatentDecoder, env, states: np.ndarray, demonstrated_actions: np.ndarray
+) -> dict[str, float]:
+    """Every zero-input measure of held-out (state, action) pairs, from the decoder's stop command and the
+    env's kinematics: `zero_input_ratio` (relative to all demonstrated frames), `zero_input_moving_ratio`
+    (to the moving ones), `moving_fraction` (frames that move) and `zero_input_speeds`."""
+    stop = stop_command(decoder)
+    return {
+        "zero_input_ratio": zero_input_ratio(decoder, states, demonstrated_actions, stop),
+        "zero_input_moving_ratio": zero_input_ratio(decoder, states, demonstrated_actions, stop, True),
+        "moving_fraction": float(moving_frames(demonstrated_actions, stop).mean()),
+        **zero_input_speeds(decoder, env, states, demonstrated_actions, stop, env.dt),
+    }
 
 
 @torch.no_grad()

@@ -17,7 +17,7 @@ from tqdm import tqdm
 from lerobot_latent.evaluation import metrics
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, evaluate_model
-from lerobot_latent.evaluation.joystick import reachable_fraction, stop_command, zero_input_ratio
+from lerobot_latent.evaluation.joystick import reachable_fraction, zero_input_measures
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
@@ -116,9 +116,7 @@ def run_job(job: Job) -> tuple[Job, dict[str, float]]:
         task, env, decoder, states, episodes[test_index.numpy()], env_config.episode_length, job.evaluation
     )
     normalized = result.preprocessor(dict(test))
-    measured["zero_input_ratio"] = zero_input_ratio(
-        decoder, states, test[ACTION].double().numpy(), stop_command(decoder)
-    )
+    measured.update(zero_input_measures(decoder, env, states, test[ACTION].double().numpy()))
     measured["reachable_fraction"] = reachable_fraction(
         result.policy, normalized[OBS_STATE], normalized[ACTION]
     )
