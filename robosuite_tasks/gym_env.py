@@ -146,13 +146,17 @@ class AssistiveTaskEnv(gym.Env):
         self.task_env.close()
 
     def end_effectors(self, q: np.ndarray) -> np.ndarray:
-        """World position of the tool tip (`AssistiveEnv.tool_tip_site`) if the arm stood at each of the
-        `agent_pos` rows `q` `(..., 8)`: shape `(..., 1, 3)` (forward kinematics; the simulation state is
-        restored)."""
+        """World positions of the hand (the grip site) and of the tool tip (`AssistiveEnv.tool_tip_site`)
+        if the arm stood at each of the `agent_pos` rows `q` `(..., 8)`: shape `(..., 2, 3)` (forward
+        kinematics; the simulation state is restored). Both, because a tool may turn about its tip (Pour
+        tilts the cup about its lip), and then the hand is what moves."""
         q = np.asarray(q, dtype=np.float64)
-        site = self.task_env.tool_tip_site
-        tips = [self.task_env.site_position_at(row[:7], site) for row in q.reshape(-1, q.shape[-1])]
-        return np.stack(tips).reshape(*q.shape[:-1], 1, 3)
+        task = self.task_env
+        points = [
+            [task.site_position_at(row[:7], site) for site in (task.grip_site, task.tool_tip_site)]
+            for row in q.reshape(-1, q.shape[-1])
+        ]
+        return np.array(points).reshape(*q.shape[:-1], 2, 3)
 
     @property
     def vector_features(self) -> dict[str, VectorFeature]:

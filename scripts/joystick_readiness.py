@@ -8,8 +8,9 @@ Records the task's default dataset (unless `--root` holds one), trains the model
 defaults, and prints, on the trainer's held-out test episodes (the last measure for Sine only):
 - zero input: ‖φ(0, s)‖ relative to the median demonstrated ‖a‖, over all frames and over the frames
   that move (target ≤ 5%: the moving frames are the measure for tasks whose demonstrations hold still,
-  e.g. Feed after its reach), and in task terms the tool-tip speed (m/s, target ≤ 5% of the median
-  moving demonstrated speed) and joint speed (rad/s) at z = 0;
+  e.g. Feed after its reach), and in task terms the tool speed (m/s: the hand or the tool tip,
+  whichever is faster; target ≤ 5% of the median moving demonstrated speed) and the joint speed (rad/s)
+  at z = 0;
 - the fraction of held-out demonstrations whose input lies within ±1 (target ≥ 99%);
 - at 25 states along the wave, whether the end-effector motion is monotone in z over 21 inputs in
   [−1, 1], the largest step relative to the average step (target ≤ 2), and the slope at zero relative
@@ -68,9 +69,9 @@ def main() -> None:
         "frames that move"
     )
     print(
-        f"  zero input in task terms: tool tip {zero['zero_tip_speed'] * 1e3:.2f} mm/s "
-        f"({zero['zero_tip_speed_ratio']:.2%} of the median moving demonstration's "
-        f"{zero['moving_tip_speed'] * 1e3:.1f} mm/s), joints {zero['zero_joint_speed']:.4f} rad/s "
+        f"  zero input in task terms: tool {zero['zero_tool_speed'] * 1e3:.2f} mm/s "
+        f"({zero['zero_tool_speed_ratio']:.2%} of the median moving demonstration's "
+        f"{zero['moving_tool_speed'] * 1e3:.1f} mm/s), joints {zero['zero_joint_speed']:.4f} rad/s "
         f"(demonstrations: {zero['moving_joint_speed']:.3f} rad/s)"
     )
     reachable = reachable_fraction(result.policy, normalized[OBS_STATE], normalized[ACTION])

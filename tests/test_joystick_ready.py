@@ -171,13 +171,13 @@ def test_zero_input_speeds_follow_the_arm_kinematics():
     reach = np.linalg.norm(env.end_effectors(states)[:, 0], axis=-1)
     assert speeds["zero_joint_speed"] == pytest.approx(0.1)
     assert speeds["moving_joint_speed"] == pytest.approx(1.0)
-    assert speeds["zero_tip_speed"] == pytest.approx(0.1 * reach.mean(), rel=1e-3)
-    assert speeds["moving_tip_speed"] == pytest.approx(np.median(reach), rel=0.05)
-    assert speeds["zero_tip_speed_ratio"] == pytest.approx(
-        speeds["zero_tip_speed"] / speeds["moving_tip_speed"]
+    assert speeds["zero_tool_speed"] == pytest.approx(0.1 * reach.mean(), rel=1e-3)
+    assert speeds["moving_tool_speed"] == pytest.approx(np.median(reach), rel=0.05)
+    assert speeds["zero_tool_speed_ratio"] == pytest.approx(
+        speeds["zero_tool_speed"] / speeds["moving_tool_speed"]
     )
     still = zero_input_speeds(_Line(lambda z: z), env, states, actions, np.zeros(5), env.dt)
-    assert still["zero_tip_speed"] == 0.0 and still["zero_joint_speed"] == 0.0
+    assert still["zero_tool_speed"] == 0.0 and still["zero_joint_speed"] == 0.0
 
 
 def test_zero_input_measures_of_a_trained_model(sine_dataset, columns):
@@ -190,5 +190,5 @@ def test_zero_input_measures_of_a_trained_model(sine_dataset, columns):
     measures = zero_input_measures(decoder, env, states, actions)
     assert measures["moving_fraction"] == 1.0
     assert measures["zero_input_moving_ratio"] == pytest.approx(measures["zero_input_ratio"])
-    assert measures["zero_tip_speed_ratio"] < 0.05
-    assert 0 < measures["moving_tip_speed"] < 1.0
+    assert measures["zero_tool_speed_ratio"] < 0.05
+    assert 0 < measures["moving_tool_speed"] < 1.0

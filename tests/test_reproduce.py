@@ -15,10 +15,10 @@ JOYSTICK = {
     "zero_input_moving_ratio",
     "moving_fraction",
     "zero_joint_speed",
-    "zero_tip_speed",
+    "zero_tool_speed",
     "moving_joint_speed",
-    "moving_tip_speed",
-    "zero_tip_speed_ratio",
+    "moving_tool_speed",
+    "zero_tool_speed_ratio",
     "reachable_fraction",
 }
 PROPORTIONAL = {"monotone_fraction", "max_step_ratio", "zero_slope_ratio"}

@@ -184,15 +184,16 @@ def test_pour_demonstrator_tilts_within_its_limits_and_ends_upright():
 
 
 def test_end_effectors_are_the_tool_tip_at_any_arm_state(task):
-    """Forward kinematics of the tool tip (Feed: the fork's tines, Pour: the cup's lip) at a given state,
-    leaving the simulation where it was."""
+    """Forward kinematics of the hand and the tool tip (Feed: the fork's tines, Pour: the cup's lip) at a
+    given state, leaving the simulation where it was."""
     name, _, env = task
     unwrapped = env.unwrapped
     first, _ = env.reset(seed=1)
     expected = {"Feed": "tip", "Pour": "lip", "Grasp": "grip_site"}[name]
     assert unwrapped.task_env.tool_tip_site.endswith(expected)
     tip = unwrapped.task_env.site_pose(unwrapped.task_env.tool_tip_site)[0]
-    np.testing.assert_allclose(unwrapped.end_effectors(first["agent_pos"])[0], tip, atol=1e-5)
+    hand = unwrapped.task_env.site_pose(unwrapped.task_env.grip_site)[0]
+    np.testing.assert_allclose(unwrapped.end_effectors(first["agent_pos"]), [hand, tip], atol=1e-5)
     if name == "Feed":
         np.testing.assert_allclose(tip, first["environment_state"][:3], atol=1e-5)
     for _ in range(5):
@@ -203,6 +204,6 @@ def test_end_effectors_are_the_tool_tip_at_any_arm_state(task):
     now = unwrapped.task_env.site_pose(unwrapped.task_env.tool_tip_site)[0]
     assert np.linalg.norm(now - tip) > 0.01
     both = unwrapped.end_effectors(np.stack([first["agent_pos"], moved["agent_pos"]]))
-    assert both.shape == (2, 1, 3)
-    np.testing.assert_allclose(both[:, 0], [tip, now], atol=1e-5)
+    assert both.shape == (2, 2, 3)
+    np.testing.assert_allclose(both[:, 1], [tip, now], atol=1e-5)
     np.testing.assert_array_equal(sim.data.qpos, qpos)

@@ -4,8 +4,8 @@ stops the arm, full deflection covers the demonstrations, and the motion is prop
 "Zero input stops" is measured against the demonstrations' *moving* frames as well as all of them:
 demonstrations that hold still (Feed waits above the morsel after its reach) make the median
 demonstrated action tiny, and a ratio to it large however still the arm is. `zero_input_speeds` states
-the same in task terms: the joint speed (rad/s) and tool-tip speed (m/s) at z = 0 against the
-demonstrations' moving speeds.
+the same in task terms: the joint speed (rad/s) and the tool speed (m/s: the hand or the tool tip,
+whichever is faster) at z = 0, against the demonstrations' moving speeds.
 """
 
 from __future__ import annotations
@@ -74,8 +74,9 @@ def joint_indices(env) -> tuple[np.ndarray, np.ndarray]:
 
 
 def motion_speeds(env, states: np.ndarray, actions: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Joint speed (rad/s, norm over the arm's joints) and tool-tip speed (m/s, fastest tip of
-    `env.end_effectors`) of each action at its state, over one control period `dt`."""
+    """Joint speed (rad/s, norm over the arm's joints) and tool speed (m/s, the fastest of the points of
+    `env.end_effectors`: each planar arm's end effector; a robosuite arm's hand and tool tip) of each
+    action at its state, over one control period `dt`."""
     in_action, in_state = joint_indices(env)
     joints = actions[:, in_action]
     following = np.array(states, dtype=np.float64)
@@ -94,21 +95,21 @@ def zero_input_speeds(
 ) -> dict[str, float]:
     """Zero input in task terms, at the demonstrated `states` (paired with `demonstrated_actions`):
 
-    - `zero_joint_speed`, `zero_tip_speed`: mean joint speed (rad/s) and tool-tip speed (m/s) under
-      φ(0, s), from the env's kinematics (`env.end_effectors`, `vector_features`);
-    - `moving_joint_speed`, `moving_tip_speed`: the median speeds of the demonstrated frames that move;
-    - `zero_tip_speed_ratio`: `zero_tip_speed / moving_tip_speed` (0: zero input holds the tool still).
+    - `zero_joint_speed`, `zero_tool_speed`: mean joint speed (rad/s) and tool speed (m/s) under φ(0, s),
+      from the env's kinematics (`motion_speeds`);
+    - `moving_joint_speed`, `moving_tool_speed`: the median speeds of the demonstrated frames that move;
+    - `zero_tool_speed_ratio`: `zero_tool_speed / moving_tool_speed` (0: zero input holds the tool still).
     """
-    zero_joint, zero_tip = motion_speeds(env, states, zero_actions(decoder, states), dt)
+    zero_joint, zero_tool = motion_speeds(env, states, zero_actions(decoder, states), dt)
     moving = moving_frames(demonstrated_actions, stop)
-    joint, tip = motion_speeds(env, states[moving], demonstrated_actions[moving], dt)
+    joint, tool = motion_speeds(env, states[moving], demonstrated_actions[moving], dt)
     result = {
         "zero_joint_speed": float(zero_joint.mean()),
-        "zero_tip_speed": float(zero_tip.mean()),
+        "zero_tool_speed": float(zero_tool.mean()),
         "moving_joint_speed": float(np.median(joint)),
-        "moving_tip_speed": float(np.median(tip)),
+        "moving_tool_speed": float(np.median(tool)),
     }
-    result["zero_tip_speed_ratio"] = result["zero_tip_speed"] / result["moving_tip_speed"]
+    result["zero_tool_speed_ratio"] = result["zero_tool_speed"] / result["moving_tool_speed"]
     return result
 
 

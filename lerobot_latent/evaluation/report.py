@@ -15,7 +15,7 @@ METRICS = {
     "reach_path_length": "reach path length",
     "zero_input_ratio": "‖φ(0, s)‖ / median ‖a‖",
     "zero_input_moving_ratio": "‖φ(0, s)‖ / median moving ‖a‖",
-    "zero_tip_speed_ratio": "tip speed at 0 / moving",
+    "zero_tool_speed_ratio": "tool speed at 0 / moving",
     "reachable_fraction": "demos within ±1",
     "monotone_fraction": "monotone states",
     "max_step_ratio": "max step / mean step",
