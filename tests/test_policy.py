@@ -49,6 +49,22 @@ def test_every_model_trains_and_decodes(model):
     assert action.shape == (4, 5)
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
+    """A decoder that outputs `b` everywhere, on demonstrations that all stand still (a = a₀): the scaled
+    copy and the zero-input copy each miss a₀ by ‖b − a₀‖², so the term is twice that."""
+    policy = LatentActionPolicy(make_config(model), dataset_stats=make_stats())
+    last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.1, -0.2, 0.3, 0.0, 0.5]))
+    stop = policy.model.zero_action
+    _, info = policy.forward({STATE: torch.randn(16, 5), ACTION: stop.expand(16, 5).clone()})
+    expected = torch.mean((last.bias - stop) ** 2).item()
+    assert info["recon_loss"] == pytest.approx(expected, rel=1e-5)
+    assert info["proportional_loss"] == pytest.approx(2 * expected, rel=1e-5)
+
+
 @pytest.mark.parametrize("model,conditional", [("ae", False), ("vae", False), ("cae", True), ("cvae", True)])
 def test_only_conditional_decoders_read_the_state(model, conditional):
     policy = LatentActionPolicy(make_config(model)).eval()

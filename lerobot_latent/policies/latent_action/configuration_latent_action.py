@@ -63,8 +63,9 @@ class LatentActionConfig(PreTrainedConfig):
         kl_weight: Weight of KL(N(μ, σ) ‖ N(0, 1)) in the loss of `vae` and `cvae`; below 1 by default.
         proportional_weight: Weight of the proportionality term added to the paper's loss, for every
             model alike: the decoder must map a scaled latent α·z (α ~ U[0, 1]) to the scaled action
-            α·a, so zero input stops the arm (α = 0) and smaller inputs move it proportionally slower
-            (the paper's "scalable"). 0 gives the paper's loss alone.
+            α·a, and z = 0 to the zero command at every training state, so zero input stops the arm
+            and smaller inputs move it proportionally slower (the paper's "scalable"). 0 gives the
+            paper's loss alone.
         calibration_quantile: Full stick deflection reaches this quantile of the demonstrated latents'
             magnitudes (per latent dimension; tracked during training and stored in the checkpoint), so
             the whole demonstrated speed range is within the stick's range, for every model.

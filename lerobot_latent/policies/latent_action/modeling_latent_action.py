@@ -3,11 +3,11 @@
     encoder ψ(s, a) → z            (PCA: ψ(a); AE, cAE)      or → (μ, log σ²)   (VAE, cVAE)
     decoder φ'(z) → â              (PCA, AE, VAE)            or  φ(z, s) → â    (cAE, cVAE)
     loss = ‖a − â‖² + kl_weight · KL(N(μ, σ²) ‖ N(0, 1))   (the paper's; the KL term only for VAEs)
-         + proportional_weight · ‖α·a − φ(α·z, s)‖²,  α ~ U[0, 1]   (zero input stops, scaled inputs
-                                                                      scale the action)
+         + proportional_weight · (‖α·a − φ(α·z, s)‖² + ‖a₀ − φ(0, s)‖²),  α ~ U[0, 1]
+                                    (scaled inputs scale the action; zero input stops, at every state)
 
 All tensors here are normalized by the policy's processors (α·a means the scaled action in action
-units, so it interpolates between a and the zero command). `select_action` maps the operator's stick
+units, so it interpolates between a and the zero command a₀). `select_action` maps the operator's stick
 input (`config.latent_key`) onto the latent (clipping, calibration, alignment) and decodes it with the
 current conditioning state.
 """
@@ -207,12 +207,18 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         if self.training:
             self.model.calibrate(mean, momentum=0.01)
         alpha = torch.rand(len(latent), 1, device=latent.device)
-        # One decoder pass over the batch and its scaled copy (tiny MLPs cost per call, not per row).
-        decoded = self.model.decode(torch.cat([latent, alpha * latent]), torch.cat([state, state]))
-        reconstruction, scaled = decoded.chunk(2)
+        # α = 0 is also asked at every state, not only where a draw of α happens to be small: z = 0 must
+        # stop the arm everywhere. One decoder pass over the batch, its scaled copy and its zero-input
+        # copy (tiny MLPs cost per call, not per row).
+        decoded = self.model.decode(
+            torch.cat([latent, alpha * latent, torch.zeros_like(latent)]), torch.cat([state, state, state])
+        )
+        reconstruction, scaled, stopped = decoded.chunk(3)
         recon_loss = nn.functional.mse_loss(reconstruction, action)
         zero = self.model.zero_action
-        proportional_loss = nn.functional.mse_loss(scaled, alpha * action + (1 - alpha) * zero)
+        proportional_loss = nn.functional.mse_loss(
+            scaled, alpha * action + (1 - alpha) * zero
+        ) + nn.functional.mse_loss(stopped, zero.expand_as(stopped))
         loss = recon_loss + self.config.proportional_weight * proportional_loss
         info = {"recon_loss": recon_loss.item(), "proportional_loss": proportional_loss.item()}
         if log_var is not None:
