@@ -126,3 +126,16 @@ def test_reach_demonstrator_arrives_at_its_goal():
     for _ in range(config.episode_length):
         observation, *_ = env.step(demonstrator.act(observation))
     assert np.linalg.norm(kinematics.end_effector(observation["agent_pos"], 1.0) - spec.goal) < 0.02
+
+
+def test_end_effectors_of_two_arms_batched_and_single():
+    env = PlanarRotateEnv()
+    q = np.random.default_rng(0).uniform(-1, 1, (4, env.n_arms * env.n_joints))
+    tips = env.end_effectors(q)
+    assert tips.shape == (4, 2, 2)
+    for arm in range(2):
+        joints = q[:, arm * env.n_joints : (arm + 1) * env.n_joints]
+        np.testing.assert_allclose(
+            tips[:, arm], kinematics.end_effector(joints, env.link_length, env.bases[arm])
+        )
+    np.testing.assert_allclose(env.end_effectors(q[0]), tips[0])

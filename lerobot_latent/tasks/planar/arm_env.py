@@ -117,7 +117,7 @@ class PlanarArmEnv(gym.Env):
 
     def end_effectors(self, q: np.ndarray | None = None) -> np.ndarray:
         """End-effector position of each arm, shape `(..., n_arms, 2)`."""
-        return kinematics.end_effector(self.arm_joints(q), self.link_length, self.bases)
+        return kinematics.end_effector(self.arm_joints(q), self.link_length, self.bases[:, None, :])
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
