@@ -145,6 +145,19 @@ class AssistiveTaskEnv(gym.Env):
     def close(self) -> None:
         self.task_env.close()
 
+    def end_effectors(self, q: np.ndarray) -> np.ndarray:
+        """World positions of the hand (the grip site) and of the tool tip (`AssistiveEnv.tool_tip_site`)
+        if the arm stood at each of the `agent_pos` rows `q` `(..., 8)`: shape `(..., 2, 3)` (forward
+        kinematics; the simulation state is restored). Both, because a tool may turn about its tip (Pour
+        tilts the cup about its lip), and then the hand is what moves."""
+        q = np.asarray(q, dtype=np.float64)
+        task = self.task_env
+        points = [
+            [task.site_position_at(row[:7], site) for site in (task.grip_site, task.tool_tip_site)]
+            for row in q.reshape(-1, q.shape[-1])
+        ]
+        return np.array(points).reshape(*q.shape[:-1], 2, 3)
+
     @property
     def vector_features(self) -> dict[str, VectorFeature]:
         """What `agent_pos`, `environment_state` and the action hold (see
