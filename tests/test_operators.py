@@ -1,12 +1,13 @@
 """The simulated operators: the interface learner, the noisy-rational operator, its expert, the population."""
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import draccus
 import numpy as np
 import pytest
 
-from lerobot_latent.interfaces.operator_input import DONE, MODE
+from lerobot_latent.interfaces.operator_input import DONE, GRIPPER, MODE
 from lerobot_latent.operators import (
     ExpertOperatorConfig,
     NoOperatorConfig,
@@ -176,6 +177,30 @@ def test_operator_acts_on_what_it_saw_a_reaction_time_ago():
         position = interface.step(position, action.latent, 0)
         # the motion of step 0 is seen (and learned from) only a reaction time after it happened
         assert np.any(operator.learner.theta != 0) == (step >= operator.delay + 1)
+
+
+@pytest.mark.parametrize("cfg", [RationalOperatorConfig(), ExpertOperatorConfig()])
+def test_operator_presses_the_gripper_button_for_a_wish_a_reaction_time_late(cfg):
+    interface = INTERFACES["2-axis"]
+    operator = cfg.make(2, 1, 0, step_s=0.05)
+    operator.reset(np.random.default_rng(0))
+    delay, position, target = operator.delay, np.zeros(2), np.array([0.2, 0.1])
+    wishes = [None] * 3 + [1.0] * 20 + [-1.0] * 20
+    presses = []
+    for wish in wishes:
+        view = OperatorView(position.copy(), target, TOL, final=False, gripper=wish)
+        view = dataclasses.replace(view, effect=interface.oracle(position.copy()))
+        action = operator.act(view)
+        presses.append(action.buttons[GRIPPER])
+        position = interface.step(position, action.latent, 0)
+    expected = np.zeros(len(wishes))
+    expected[3 + delay], expected[23 + delay] = 1.0, -1.0  # once per change of the wish, when seen
+    assert np.array_equal(presses, expected)
+    # the same participant without wishes never touches the gripper button
+    episode = _study_one(RationalOperatorConfig(), 0, 0)
+    assert not np.any(episode.buttons[:, GRIPPER])
+    with pytest.raises(ValueError, match="gripper"):
+        operator.act(OperatorView(position, target, TOL, gripper=0.5))
 
 
 def test_operator_is_deterministic_for_a_seed():

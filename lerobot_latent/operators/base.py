@@ -30,6 +30,8 @@ class OperatorView:
             of `position` they would cause this step, `(n, k)`. Only the `expert` operator (the control
             that knows the interface exactly) reads it; whoever has both the env and the interface (the
             study) supplies it. Other operators ignore it and learn the effect from experience.
+        gripper: The gripper state the person wants at this sub-goal: +1 closed, -1 open, `None` for
+            no wish (the gripper button is then left alone).
     """
 
     position: np.ndarray
@@ -37,6 +39,7 @@ class OperatorView:
     tolerance: float
     final: bool = True
     effect: Callable[[np.ndarray, int], np.ndarray] | None = None
+    gripper: float | None = None
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,10 @@ can make and the remaining distance, so the best conceivable input scores 1 what
 or the interface's speed, and β means the same on every task and interface. It acts on what it saw
 a reaction time ago (compensating for the inputs it has issued since, with its model, as a Smith
 predictor does), its stick lands with signal-dependent noise, and once it believes the final target
-reached it rests the stick and presses done when it sees the point stay there.
+reached it rests the stick and presses done when it sees the point stay there. The gripper button: when
+the gripper state the view wished a reaction time ago (`OperatorView.gripper`) differs from the state
+the person believes the gripper is in (the last one they pressed for; unknown at an episode's start),
+they press for it (+1 close, -1 open) for one step, alongside the stick input.
 
 `rational` learns the interface from experience (`RLSInterfaceModel`, per mode, persisting across
 episodes); `expert` is the same person with the exact one-step effect (`OperatorView.effect`). Neither
@@ -26,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, DONE, MODE
+from lerobot_latent.interfaces.operator_input import BUTTONS, DONE, GRIPPER, MODE
 from lerobot_latent.operators.base import Operator, OperatorInput, OperatorView
 from lerobot_latent.operators.learner import RLSInterfaceModel
 from lerobot_latent.operators.population import OperatorParams
@@ -116,6 +119,8 @@ class RationalOperator(Operator):
         self._perceived = 0
         self._rest_from: int | None = None  # the first resting input once the final target is reached
         self._hold = 0
+        self._wishes: list[float | None] = []  # the gripper wish of every view
+        self._gripper: float | None = None  # the gripper state the person believes (their last press)
 
     # -- the person's model of the interface ---------------------------------------------------------
 
@@ -166,10 +171,23 @@ class RationalOperator(Operator):
                 f"OperatorView.position has {position.size} dimensions; this operator watched "
                 f"{self.learner.dim} before (one operator per task)"
             )
+        if view.gripper is not None and view.gripper not in (-1.0, 1.0):
+            raise ValueError(
+                f"OperatorView.gripper must be +1 (closed), -1 (open) or None, got {view.gripper}"
+            )
         self._positions.append(position)
+        self._wishes.append(None if view.gripper is None else float(view.gripper))
         self._learn()
         latent, kind = self._choose(view, target)
-        return self._issue(latent, kind)
+        return self._issue(latent, kind, self._gripper_press())
+
+    def _gripper_press(self) -> float:
+        """The gripper button now: the wish seen a reaction time ago, if it differs from the belief."""
+        wish = self._wishes[self._perceived]
+        if wish is None or wish == self._gripper:
+            return 0.0
+        self._gripper = wish
+        return wish
 
     def _learn(self) -> None:
         """Watch the step that has just become visible (a reaction time late) and learn from it."""
@@ -276,10 +294,12 @@ class RationalOperator(Operator):
             gains.append(leave - k * self.switch_cost)
         return max(gains)
 
-    def _issue(self, latent: np.ndarray, kind: str) -> OperatorInput:
-        """Record the intended input and return what reaches the stick (noisy, in `[-1, 1]`)."""
+    def _issue(self, latent: np.ndarray, kind: str, gripper: float = 0.0) -> OperatorInput:
+        """Record the intended input and return what reaches the stick (noisy, in `[-1, 1]`) and the
+        buttons (`gripper`: the gripper button's press, +1, -1 or 0)."""
         self._issued.append(_Issued(latent.copy(), self.mode, kind))
         buttons = np.zeros(len(BUTTONS), dtype=np.float32)
+        buttons[GRIPPER] = gripper
         if kind == _TOGGLE:
             buttons[MODE] = 1.0
             self.mode = (self.mode + 1) % self.num_modes
