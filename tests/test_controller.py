@@ -158,3 +158,77 @@ def test_lerobot_path_and_controller_give_the_same_command(checkpoint, controlle
         np.testing.assert_allclose(lerobot, ours, atol=1e-5)
         assert np.all(ours[:3] == 0) and np.all(lerobot[:3] == 0)
         assert np.all(np.abs(ours[3:]).sum(-1) > 0)
+
+
+@pytest.fixture(scope="module")
+def gripper_checkpoint(tmp_path_factory, sine_dataset):
+    """A briefly trained cAE whose last action entry (a Sine joint, standing in for a gripper) is driven
+    by the gripper button."""
+    from lerobot.configs.default import DatasetConfig
+
+    from lerobot_latent.policies.latent_action import LatentActionConfig
+    from lerobot_latent.training.train import FastTrainConfig, save_run
+    from lerobot_latent.training.trainer import train_latent_policy
+
+    config = LatentActionConfig(model="cae", gripper_action_index=4)
+    result = train_latent_policy(config, sine_dataset, steps=50, batch_size=128, progress=False)
+    run_dir = tmp_path_factory.mktemp("runs") / "cae_gripper"
+    cfg = FastTrainConfig(dataset=DatasetConfig(repo_id="local/planar_sine"), policy=result.policy.config)
+    return load_checkpoint(save_run(result, run_dir, cfg))
+
+
+def test_gripper_button_holds_its_entry_on_both_paths(gripper_checkpoint):
+    """The button's last press sets the gripper entry (within its limits), in and out of the deadband,
+    identically through select_action and LatentController; other entries are the decoder's."""
+    from lerobot_latent.interfaces.operator_input import latch_gripper
+
+    checkpoint = gripper_checkpoint
+    policy = checkpoint.policy
+    controller = LatentController.from_checkpoint(checkpoint)
+    assert controller.gripper_index == 4
+    low, high = controller.action_min, controller.action_max
+    d = controller.deadband
+    latents = [0.5, 0.0, 0.5 * d, -0.7, 0.9, 0.0, 0.3, np.nan]
+    buttons = [0.0, 1.0, 0.0, 0.0, -1.0, 0.0, np.nan, 1.0]
+    policy.reset()
+    state, expected_states = 0.0, []
+    for z, button in zip(latents, buttons, strict=True):
+        batch = checkpoint.preprocessor(
+            {
+                "observation.state": torch.tensor(Q[None], dtype=torch.float32),
+                "observation.latent": torch.tensor([[z]], dtype=torch.float32),
+                "observation.buttons": torch.tensor([[button, 0.0, 0.0]], dtype=torch.float32),
+            }
+        )
+        lerobot = checkpoint.postprocessor(policy.select_action(batch))[0].numpy()
+        state = float(latch_gripper(button, state))
+        expected_states.append(state)
+        ours = controller.step(np.array([z]), Q, gripper=state)
+        np.testing.assert_allclose(lerobot, ours, atol=1e-5)
+        assert np.all(np.isfinite(ours)) and np.all(ours >= low - 1e-9) and np.all(ours <= high + 1e-9)
+        if np.isfinite(z):
+            assert ours[4] == pytest.approx(np.clip(state, low[4], high[4]))
+        else:
+            assert np.all(ours == 0)  # a non-finite stick: no command at all
+    assert expected_states == [0.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 1.0]
+    # in the deadband the arm rests but the gripper entry holds the closed state
+    resting = controller.step(np.array([0.5 * d]), Q, gripper=1.0)
+    assert np.all(resting[:4] == np.clip(0.0, low[:4], high[:4])) and resting[4] == min(1.0, high[4])
+    # without a state the decoder decides; reset() clears the policy's latch
+    free = controller.step(np.array([0.5]), Q)
+    assert free[4] != resting[4]
+    policy.reset()
+    assert policy._gripper_state is None
+    with pytest.raises(ValueError, match="gripper"):
+        controller.step(np.array([0.5]), Q, gripper=np.nan)
+
+
+def test_gripper_action_index_is_checked(gripper_checkpoint):
+    from lerobot_latent.policies.latent_action import LatentActionConfig
+
+    config = LatentActionConfig(
+        gripper_action_index=5,
+        **{k: getattr(gripper_checkpoint.policy.config, k) for k in ("input_features", "output_features")},
+    )
+    with pytest.raises(ValueError, match="gripper_action_index"):
+        config.validate_features()

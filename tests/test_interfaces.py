@@ -184,6 +184,18 @@ def test_mode_switch_holds_the_arm_for_the_dwell_and_cycles_the_modes():
     assert np.allclose(act([1.0, 0.0], 0.0), moving)
 
 
+def test_gripper_entry_holds_the_last_press_until_reset():
+    policy = feed_policy()
+
+    def gripper(button):
+        latent, buttons = press([0.0, 0.0], gripper=button)
+        return float(policy.select_action({STATE: HOME, LATENT: latent, BUTTONS: buttons})[0, 7])
+
+    assert [gripper(b) for b in (0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 1.0)] == [0, 1, 1, 1, -1, -1, 1]
+    policy.reset()
+    assert gripper(0.0) == 0.0
+
+
 def test_non_finite_input_gives_zero_and_commands_stay_within_limits():
     policy = feed_policy(linear_speed=5.0, max_joint_velocity=0.3)
     state = np.zeros((3, 8))

@@ -35,6 +35,14 @@ BUTTONS = ("gripper", "mode", "done")
 GRIPPER, MODE, DONE = range(len(BUTTONS))
 
 
+def latch_gripper(button: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """The gripper state an interface holds after a gripper-button reading: +1 after a close press
+    (button > 0.5), -1 after an open press (< -0.5), else (no press, or a non-finite reading) `state`.
+    The state before any press is 0 ("no change")."""
+    button = np.nan_to_num(np.asarray(button, dtype=np.float64), nan=0.0)
+    return np.where(button > 0.5, 1.0, np.where(button < -0.5, -1.0, np.asarray(state, dtype=np.float64)))
+
+
 def operator_observation(latent: np.ndarray, buttons: np.ndarray) -> dict[str, Any]:
     """The observation entries an env adds for one operator input (see the module docstring)."""
     latent = np.asarray(latent, dtype=np.float32)

@@ -3,7 +3,8 @@
 The decoder runs in NumPy with LeRobot's normalization folded into its first and last layers, so one
 `step` costs a few matrix-vector products instead of a torch dispatch chain. Every command is safe:
 deadband, latent clipping, zero on non-finite input or output, and clipping to the joint-velocity limits.
-`step` keeps no state between calls, so threads may share one controller.
+`step` keeps no state between calls, so threads may share one controller: with a gripper entry
+(`gripper_index`), the caller holds the gripper button's state (`latch_gripper`) and passes it.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ class LatentController:
         axis_transform: Optional `(latent_dim, latent_dim)` matrix applied to the (clipped) joystick axes
             before decoding: the checkpoint's stick → latent map (calibration and alignment, see
             `LatentActionModel.stick_to_latent`), times any extra user transform.
+        gripper_index: The command entry the gripper button drives (the policy's
+            `gripper_action_index`), or `None`.
     """
 
     def __init__(
@@ -82,6 +85,7 @@ class LatentController:
         latent_range: float = 1.0,
         deadband: float = 0.0,
         axis_transform: np.ndarray | None = None,
+        gripper_index: int | None = None,
     ):
         self.latent_dim = latent_dim
         self.state_dim = state_dim
@@ -94,6 +98,9 @@ class LatentController:
             weights, state_scale, state_offset, action_scale, action_offset, self.action_min, self.action_max
         )
         _check_range(self.latent_range, self.deadband)
+        if gripper_index is not None and not 0 <= gripper_index < self.action_dim:
+            raise ValueError(f"gripper_index must be in [0, {self.action_dim}), got {gripper_index}.")
+        self.gripper_index = gripper_index
         self._conditional = conditional
         self._weights = self._fold(
             weights, conditional, state_scale, state_offset, action_scale, action_offset, axis_transform
@@ -163,6 +170,7 @@ class LatentController:
             latent_range=config.latent_range,
             deadband=config.deadband,
             axis_transform=stick_to_latent,
+            gripper_index=config.gripper_action_index,
         )
 
     @classmethod
@@ -172,17 +180,30 @@ class LatentController:
         """Load a latent_action checkpoint (a `pretrained_model` folder or a Hub repo id)."""
         return cls.from_checkpoint(load_checkpoint(path_or_repo_id), axis_transform=axis_transform)
 
-    def step(self, z: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def step(self, z: np.ndarray, q: np.ndarray, gripper: float | None = None) -> np.ndarray:
         """Joint-velocity command for joystick latent `z` at state `q` (a new array, action units).
 
+        `gripper`: the gripper button's held state (+1 closed, -1 open, 0 none yet; `latch_gripper`),
+        which sets entry `gripper_index` (clipped into its limits) also in the deadband; `None` (or no
+        `gripper_index`) leaves every entry to the decoder. Non-finite input gives an all-zero command.
         Safe to call from several threads at once: every intermediate array is local to the call.
         """
         z = _as_vector(z, "z", self.latent_dim)
         q = _as_vector(q, "q", self.state_dim)
+        held = self.gripper_index is not None and gripper is not None
+        if held and not isfinite(gripper):
+            raise ValueError(f"gripper must be a finite state (+1, -1 or 0), got {gripper}.")
         # A NaN or inf anywhere makes the dot products non-finite.
         norm_sq = z.dot(z)
-        if not (isfinite(norm_sq) and isfinite(q.dot(q))) or norm_sq < self.deadband * self.deadband:
+        if not (isfinite(norm_sq) and isfinite(q.dot(q))):
             return np.zeros(self.action_dim)
+        if norm_sq < self.deadband * self.deadband:
+            if not held:
+                return np.zeros(self.action_dim)
+            command = np.zeros(self.action_dim)
+            command[self.gripper_index] = gripper
+            np.minimum(command, self.action_max, out=command)
+            return np.maximum(command, self.action_min, out=command)
         x = np.maximum(np.minimum(z, self.latent_range), -self.latent_range)
         if self._conditional:
             x = np.concatenate((x, q))
@@ -196,6 +217,8 @@ class LatentController:
         # Whatever the weights hold (an inf bias, an overflow), a non-finite output is no command.
         if not isfinite(command.dot(command)):
             return np.zeros(self.action_dim)
+        if held:
+            command[self.gripper_index] = gripper
         np.minimum(command, self.action_max, out=command)
         np.maximum(command, self.action_min, out=command)
         return command

@@ -37,7 +37,9 @@ class EndEffectorConfig(PreTrainedConfig):
     arm holds still for `switch_dwell_s`. The twist becomes joint velocities through a damped pseudo-inverse
     of the Jacobian of the policy's own kinematic model (`lerobot_latent.interfaces.arm_models`). Components
     that the current mode does not drive are held at zero velocity (e.g. the orientation while translating).
-    For 8-dimensional robosuite actions the last entry is the gripper button (+1 close, -1 open, 0 keep).
+    For 8-dimensional robosuite actions the last entry is the gripper: it holds the gripper button's last
+    press (+1 after close, -1 after open, 0 before any press; `latch_gripper`), as `latent_action`'s
+    `gripper_action_index` does, so one press closes (or opens) the gripper fully.
 
     Args:
         robot: Kinematic model, `panda` (robosuite's Panda; twist `x, y, z, roll, pitch, yaw` in the world

@@ -1,9 +1,10 @@
 """Mode-switching end-effector teleoperation as a LeRobot policy (see `EndEffectorConfig`).
 
     stick z, mode button → ModeSwitcher → twist v (held at zero during a switch's dwell)
-    q̇ = J⁺_λ(q) v, scaled into ±max_joint_velocity; the gripper entry is the gripper button
+    q̇ = J⁺_λ(q) v, scaled into ±max_joint_velocity; the gripper entry holds the gripper button's last press
 
-The policy has no learned weights; its state (each episode's mode and dwell) is cleared by `reset()`.
+The policy has no learned weights; its state (each episode's mode, dwell and gripper state) is cleared
+by `reset()`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from lerobot_latent.interfaces.arm_models import (
 )
 from lerobot_latent.interfaces.model_card import make_interface_model_card
 from lerobot_latent.interfaces.modes import ModeMap, ModeSwitcher
-from lerobot_latent.interfaces.operator_input import BUTTONS, GRIPPER, MODE
+from lerobot_latent.interfaces.operator_input import BUTTONS, GRIPPER, MODE, latch_gripper
 from lerobot_latent.policies.end_effector.configuration_end_effector import EndEffectorConfig
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
@@ -60,6 +61,7 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
         self.switcher = ModeSwitcher(mode_map, config.dwell_steps)
         self._arm: ArmModel | None = None
+        self._gripper_state: np.ndarray | None = None
 
     @property
     def arm(self) -> ArmModel:
@@ -89,8 +91,9 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
 
     def reset(self) -> None:
-        """Start new episodes: every row back in mode 0 with no dwell."""
+        """Start new episodes: every row back in mode 0 with no dwell and no gripper press."""
         self.switcher.reset()
+        self._gripper_state = None
 
     def read_inputs(self, batch: dict[str, Any]) -> dict[str, np.ndarray]:
         """The stick, the buttons and the joint state of every row, as float64 arrays."""
@@ -133,6 +136,11 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             [np.isfinite(value).reshape(len(value), -1).all(-1) for value in inputs.values()], axis=0
         )
         twist = self.command_twist(inputs, valid)
+        if self._gripper_state is None or len(self._gripper_state) != len(valid):
+            self._gripper_state = np.zeros(len(valid))
+        self._gripper_state = np.where(
+            valid, latch_gripper(inputs["buttons"][:, GRIPPER], self._gripper_state), self._gripper_state
+        )
         n_joints = self.config.n_joints
         action = np.zeros((len(valid), self.config.action_dim))
         for row in np.flatnonzero(valid):
@@ -142,7 +150,7 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
                 jac, twist[row], self.config.damping, self.config.max_joint_velocity
             )
             if self.config.has_gripper:
-                action[row, -1] = np.clip(inputs["buttons"][row, GRIPPER], -1.0, 1.0)
+                action[row, -1] = self._gripper_state[row]
         action[~np.isfinite(action).all(-1)] = 0.0
         return torch.as_tensor(action, dtype=torch.float32)
 

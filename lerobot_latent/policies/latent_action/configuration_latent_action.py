@@ -76,6 +76,12 @@ class LatentActionConfig(PreTrainedConfig):
             rotation, the same way by `select_action` and `LatentController`.
         deadband: Joystick deadband: a stick input with Euclidean norm below it gives a zero command, on
             both paths (`LatentController.step`, and `select_action` whose postprocessor zeroes those rows).
+        gripper_action_index: The action entry the operator's gripper button drives (e.g. 7, the
+            robosuite tasks' gripper button), or `None` for none (the decoder decides every entry). The
+            entry holds the last pressed state (+1 after a close press, -1 after an open press, 0 before
+            any; `lerobot_latent.interfaces.operator_input.latch_gripper`), clipped into the action
+            limits, also while the stick rests in the deadband; the same on both paths (`select_action`,
+            whose state `reset()` clears, and `LatentController.step(..., gripper=state)`).
         action_min: Lowest allowed action per dimension, in action units. `None` takes the demonstrated
             minimum from the dataset statistics when the processors are built.
         action_max: Highest allowed action per dimension (`None`: the demonstrated maximum).
@@ -102,6 +108,7 @@ class LatentActionConfig(PreTrainedConfig):
     latent_key: str = OBS_LATENT
     latent_range: float = 1.0
     deadband: float = 0.05
+    gripper_action_index: int | None = None
     action_min: list[float] | None = None
     action_max: list[float] | None = None
     task: str | None = None
@@ -202,6 +209,12 @@ class LatentActionConfig(PreTrainedConfig):
             raise ValueError(
                 f"--policy.latent_dim ({self.latent_dim}) must be smaller than the action dimension "
                 f"({self.action_dim}): a latent action is a low-dimensional embedding."
+            )
+        index = self.gripper_action_index
+        if index is not None and not 0 <= index < self.action_dim:
+            raise ValueError(
+                f"--policy.gripper_action_index must name an action entry in [0, {self.action_dim}), got "
+                f"{index}; or leave it unset (None) for a decoder without a gripper button."
             )
         for name, bound in (("action_min", self.action_min), ("action_max", self.action_max)):
             if bound is not None and len(bound) != self.action_dim:

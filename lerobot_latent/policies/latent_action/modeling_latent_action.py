@@ -9,7 +9,8 @@
 All tensors here are normalized by the policy's processors (α·a means the scaled action in action
 units, so it interpolates between a and the zero command). `select_action` maps the operator's stick
 input (`config.latent_key`) onto the latent (clipping, calibration, alignment) and decodes it with the
-current conditioning state.
+current conditioning state; with `gripper_action_index` the gripper button's latched state sets that
+action entry.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from lerobot.processor import NormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
+from lerobot_latent.interfaces.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
 from lerobot_latent.policies.latent_action.model_card import make_model_card
 from lerobot_latent.policies.latent_action.processor_latent_action import action_limits
@@ -117,6 +119,9 @@ class LatentActionModel(nn.Module):
         self.register_buffer("latent_rotation", torch.eye(d))
         # The zero command (clipped into the action limits), normalized: the target of α = 0.
         self.register_buffer("zero_action", torch.zeros(action_dim))
+        if config.gripper_action_index is not None:
+            # The gripper entry's normalization (normalized = scale * value + offset), from the stats.
+            self.register_buffer("gripper_affine", torch.tensor([1.0, 0.0]))
 
     def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
         """Return the latent (the posterior mean for VAEs) and, for VAEs, the log-variance."""
@@ -167,6 +172,9 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         self.model = LatentActionModel(config, config.condition_dim, config.action_dim)
         if dataset_stats is not None:
             self.model.zero_action.copy_(normalized_zero_action(config, dataset_stats))
+            if config.gripper_action_index is not None:
+                self.model.gripper_affine.copy_(gripper_affine(config, dataset_stats))
+        self._gripper_state: np.ndarray | None = None
 
     def generate_model_card(
         self, dataset_repo_id: str, model_type: str, license: str | None, tags: list[str] | None
@@ -190,7 +198,21 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Stateless: nothing to clear between episodes."""
+        """Start new episodes: the gripper button's latched state (with `gripper_action_index`) is
+        cleared; otherwise the policy is stateless."""
+        self._gripper_state = None
+
+    def gripper_state(self, batch: dict[str, Any], rows: int) -> np.ndarray:
+        """Latch this step's gripper button (`observation.buttons`; none pressed if absent) into the
+        per-row gripper state, and return it."""
+        if self._gripper_state is None or len(self._gripper_state) != rows:
+            self._gripper_state = np.zeros(rows)
+        if OBS_BUTTONS in batch:
+            buttons = batch[OBS_BUTTONS]
+            buttons = buttons.detach().cpu().numpy() if isinstance(buttons, Tensor) else np.asarray(buttons)
+            buttons = buttons.reshape(rows, -1)
+            self._gripper_state = latch_gripper(buttons[:, GRIPPER], self._gripper_state)
+        return self._gripper_state
 
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
@@ -292,23 +314,44 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         whose input lies inside the deadband, or whose input or state is not finite, come out as NaN,
         which the postprocessor's `latent_action_safety` step turns into a zero action. (A zero
         *command* is a zero in action units, which is not zero in the normalized units returned here, so
-        it is written after the unnormalizer.) This is the same rule as `LatentController.step`, so both
-        paths give the same command.
+        it is written after the unnormalizer.) With `gripper_action_index`, that entry is the latched
+        gripper state (`gripper_state`), and deadband rows are the zero command with it (non-finite rows
+        stay all zero). This is the same rule as `LatentController.step`, so both paths give the same
+        command.
         """
         latent, state = self.operator_input(batch)
-        bad = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1)) | self.in_deadband(latent)
+        invalid = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1))
+        resting = self.in_deadband(latent) & ~invalid
         latent = self.model.stick_to_latent(torch.nan_to_num(latent))
         was_training = self.training
         self.eval()
         action = self.model.decode(latent, torch.nan_to_num(state))
         self.train(was_training)
-        action[bad] = torch.nan
+        index = self.config.gripper_action_index
+        if index is None:
+            action[invalid | resting] = torch.nan
+            return action
+        gripper = torch.as_tensor(self.gripper_state(batch, len(action)), dtype=action.dtype)
+        action[resting] = self.model.zero_action.to(action.dtype)
+        scale, offset = self.model.gripper_affine.to(action.dtype)
+        action[:, index] = scale * gripper.to(action.device) + offset
+        action[invalid] = torch.nan
         return action
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """A chunk of one action, `(B, 1, action_dim)`."""
         return self.select_action(batch).unsqueeze(1)
+
+
+def gripper_affine(config: LatentActionConfig, dataset_stats: dict) -> Tensor:
+    """`(scale, offset)` of the gripper entry's normalization: normalized = scale * value + offset."""
+    normalizer = NormalizerProcessorStep(
+        features=config.output_features, norm_map=config.normalization_mapping, stats=dataset_stats
+    )
+    probes = torch.stack([torch.zeros(config.action_dim), torch.ones(config.action_dim)])
+    values = normalizer._normalize_action(probes, inverse=False).double()[:, config.gripper_action_index]
+    return torch.stack([values[1] - values[0], values[0]]).float()
 
 
 def normalized_zero_action(config: LatentActionConfig, dataset_stats: dict) -> Tensor:
