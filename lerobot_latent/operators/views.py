@@ -11,6 +11,7 @@ reads the episode's goal at `reset`, and turns every observation into an `Operat
 | Reach | a point of the task's goal region (`GoalRegion.sample`) | end effector | the point |
 | Feed | the intended morsel (`info["goal"]`) | fork tip | nearest point of the region above it |
 | Pour | the env's bowl and fraction (`info["goal"]`) | lip (x, y, z) and tilt | carry, pour, level |
+| Cook | bowl, bin, flour fraction and place (`info["goal"]`) | pour point and hand rotation | `CookView` |
 
 Planar goals are drawn from the wrapper's goal generator (seeded by `reset(seed=...)`) and never closer to
 the start than three tolerances; planar success is the goal reached within its tolerance. The robosuite
@@ -29,6 +30,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_latent.operators.base import OperatorView
 
@@ -186,6 +188,197 @@ class PourView(TaskView):
         return task.site_pose(task.lip_site)[0]
 
 
+#: Cook: lift height after a grasp and height above a grasp point before descending onto it (m), the
+#: tolerance of the descent onto a grasp point (m), how long the closed fingers may miss the object
+#: before the person opens and tries again (s), the stirring circle's radius (m) and how far (rad) the
+#: person's stirring target leads the apple round it, and the height the hand withdraws by (m).
+COOK_LIFT, COOK_ABOVE, COOK_GRASP_TOLERANCE, COOK_REGRASP_S = 0.1, 0.08, 0.008, 2.0
+COOK_STIR_RADIUS, COOK_STIR_LEAD, COOK_WITHDRAW = 0.025, 0.6, 0.12
+#: Cook: the hand rotation (rad) a person lets pass without correcting it while grasping (20 degrees:
+#: the grasp assist accepts 25).
+COOK_GRASP_ROTATION = 0.35
+
+
+class CookView(TaskView):
+    """The Cook recipe as a person pursues it, one sub-goal after another, in task space.
+
+    The person watches the *pour point*, a point fixed to the hand where a container held by its handle
+    has its lip (so the same point whatever is held, and continuous over the whole recipe), and the
+    hand's rotation from its home orientation (a rotation vector, scaled by `TILT_SCALE` like Pour's
+    tilt). A grip goal `g` (the grip site at `g`) is the target `(g + o, r)`, with `o` the pour point's
+    offset from the grip site at home. The rotation `r` the person wants is the pour's tilt while
+    pouring and home when levelling; while grasping they only correct a rotation beyond
+    `COOK_GRASP_ROTATION` (`r` is the current rotation, shortened to that angle); otherwise (lifting,
+    carrying, placing, stirring) they have no rotation wish (`r` is the current rotation).
+
+    Sub-goals of a container (eggs: index 0, flour: 1): above the handle (open) → onto the handle (open,
+    `COOK_GRASP_TOLERANCE`) → close (until the grasp assist holds it; after `COOK_REGRASP_S` without,
+    open and descend again) → lift → pour point `POUR_HEIGHT` above the bowl's rim → tilt the lip down
+    by `POUR_TILT` until the fraction that left the container reaches the requested one (eggs: all
+    but the `eggs_min_poured` margin halved) → level → eggs: above the bin, into the bin; flour: above
+    its requested place on the shelf, onto it → open (until let go) → withdraw up. The apple: above it →
+    onto it → close → lift → above the bowl → into the bowl → stir (the target leads the apple round a
+    circle about the bowl's axis until `stir_passes` turns) → open → withdraw. A dropped object sends
+    the person back to grasping it. `recipe` chains eggs, flour and apple; the last withdrawal is the
+    final sub-goal. Success is the task's own check (`info["is_success"]`).
+    """
+
+    def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
+        from robosuite_tasks.cook import SUBTASKS
+
+        task = env.task_env
+        self.home_rotation = task.site_pose(task.grip_site)[1]
+        self.offset = cook_pour_point_offset(task)
+        lip = self.offset[:2] / np.linalg.norm(self.offset[:2])
+        self.pour_axis = np.cross([0.0, 0.0, 1.0], [*lip, 0.0])  # tilting about it lowers the lip
+        subtasks = SUBTASKS if task.subtask == "recipe" else (task.subtask,)
+        self.plan = [(name, phase) for name in subtasks for phase in COOK_PHASES[name]]
+        self.step_index, self.phase_steps, self.steps_per_s = 0, 0, 1.0 / task.control_timestep
+        self.anchor: np.ndarray | None = None
+        return np.asarray(info["goal"], dtype=np.float32)
+
+    def end_effector(self, env: gym.Env) -> np.ndarray:
+        task = env.task_env
+        position, rotation = task.site_pose(task.grip_site)
+        return position + rotation @ self.home_rotation.T @ self.offset
+
+    def position(self, env: gym.Env) -> np.ndarray:
+        task = env.task_env
+        rotation = task.site_pose(task.grip_site)[1] @ self.home_rotation.T
+        return np.append(self.end_effector(env), TILT_SCALE * Rotation.from_matrix(rotation).as_rotvec())
+
+    def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
+        task = env.task_env
+        position = self.position(env)
+        while True:
+            name, phase = self.plan[self.step_index]
+            target, tolerance, gripper, reached = self.sub_goal(task, name, phase, position, info)
+            final = self.step_index == len(self.plan) - 1
+            if not reached or final:
+                break
+            self.step_index, self.phase_steps, self.anchor = self.step_index + 1, 0, None
+        self.phase_steps += 1
+        return OperatorView(position, target, tolerance, final=final, gripper=gripper)
+
+    def back_to(self, phase: str) -> None:
+        """Go back to an earlier sub-goal of the current sub-task (a failed grasp, a dropped object)."""
+        name = self.plan[self.step_index][0]
+        self.step_index = self.plan.index((name, phase))
+        self.phase_steps, self.anchor = 0, None
+
+    def sub_goal(
+        self, task: Any, name: str, phase: str, position: np.ndarray, info: dict[str, Any]
+    ) -> tuple[np.ndarray, float, float, bool]:
+        """The target, tolerance and gripper wish of one sub-goal, and whether it is reached."""
+        from robosuite_tasks.cook import APPLE_RADIUS, BIN_HEIGHT, SHELF_CENTER
+        from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM
+
+        index = ("eggs", "flour", "apple").index(name)
+        held = task.held == index
+        needs_hold = phase not in ("above", "descend", "close", "release", "withdraw")
+        if needs_hold and not held:  # dropped (or never held): grasp it again
+            self.back_to("above")
+            phase = "above"
+
+        def tolerated(angle: float) -> np.ndarray:
+            """The current rotation (scaled), shortened to `angle` if it is larger."""
+            rotation = position[3:]
+            norm = float(np.linalg.norm(rotation))
+            limit = TILT_SCALE * angle
+            return rotation if norm <= limit else rotation * (limit / norm)
+
+        grasp_rotation, carry_rotation = tolerated(COOK_GRASP_ROTATION), position[3:]
+
+        def grip_goal(point: np.ndarray) -> np.ndarray:
+            return np.append(point + self.offset, grasp_rotation)
+
+        def object_goal(point: np.ndarray) -> np.ndarray:
+            """The pour point's target that brings the held object's origin to `point`."""
+            origin = task.body_pose(task.graspable_body_ids[index])[0]
+            return np.append(point + position[:3] - origin, carry_rotation)
+
+        def near(target: np.ndarray, tolerance: float) -> bool:
+            return bool(np.linalg.norm(position - target) <= tolerance)
+
+        open_, close = -1.0, 1.0
+        grasp = task.grasp_point(index)
+        bowl_above = task.bowl_position() + [0.0, 0.0, BOWL_HEIGHT + POUR_HEIGHT]
+        if phase == "above":
+            target = grip_goal(grasp + [0.0, 0.0, COOK_ABOVE])
+            return target, POUR_TOLERANCE, open_, near(target, POUR_TOLERANCE)
+        if phase == "descend":
+            target = grip_goal(grasp)
+            return target, COOK_GRASP_TOLERANCE, open_, near(target, COOK_GRASP_TOLERANCE)
+        if phase == "close":
+            if not held and self.phase_steps > COOK_REGRASP_S * self.steps_per_s:
+                self.back_to("descend")
+                return grip_goal(grasp), COOK_GRASP_TOLERANCE, open_, False
+            return grip_goal(grasp), COOK_GRASP_TOLERANCE, close, held
+        if phase in ("lift", "withdraw"):
+            if self.anchor is None:
+                self.anchor = position[:3] + [0.0, 0.0, COOK_LIFT if phase == "lift" else COOK_WITHDRAW]
+            target = np.append(self.anchor, carry_rotation)
+            gripper = close if phase == "lift" else open_
+            return target, POUR_TOLERANCE, gripper, near(target, POUR_TOLERANCE)
+        if phase == "carry":
+            target = np.append(bowl_above, carry_rotation)
+            return target, POUR_TOLERANCE, close, near(target, POUR_TOLERANCE)
+        if phase == "pour":
+            left = 1.0 - task.fractions(name)[0]
+            wanted = task.flour_fraction if name == "flour" else (1.0 + task.eggs_min_poured) / 2
+            target = np.append(bowl_above, TILT_SCALE * POUR_TILT * self.pour_axis)
+            return target, POUR_TOLERANCE, close, left >= wanted
+        if phase == "level":
+            target = np.append(bowl_above, np.zeros(3))
+            tolerance = TILT_SCALE * LEVEL_TILT
+            return target, tolerance, close, near(target, tolerance)
+        if phase == "release":
+            if self.anchor is None:
+                self.anchor = position[:3].copy()
+            return np.append(self.anchor, carry_rotation), POUR_TOLERANCE, open_, not held
+        points = {
+            "above_bin": lambda: task.bin_position() + [0.0, 0.0, BIN_HEIGHT + 0.03],
+            "into_bin": lambda: task.bin_position() + [0.0, 0.0, 0.025],
+            "above_shelf": lambda: np.array([SHELF_CENTER[0], task.return_y, task.shelf_top + 0.04]),
+            "onto_shelf": lambda: np.array([SHELF_CENTER[0], task.return_y, task.shelf_top + CUP_BOTTOM]),
+            "above_bowl": lambda: (
+                task.bowl_position() + [COOK_STIR_RADIUS, 0.0, BOWL_HEIGHT + APPLE_RADIUS + 0.03]
+            ),
+            "into_bowl": lambda: task.bowl_position() + [COOK_STIR_RADIUS, 0.0, 0.005 + APPLE_RADIUS + 0.008],
+        }
+        if phase in points:
+            tolerance = COOK_GRASP_TOLERANCE if phase == "onto_shelf" else POUR_TOLERANCE
+            target = object_goal(points[phase]())
+            return target, tolerance, close, near(target, tolerance)
+        if phase == "stir":
+            relative = task.apple_position() - task.bowl_position()
+            angle = float(np.arctan2(relative[1], relative[0])) + COOK_STIR_LEAD
+            circle = task.bowl_position() + [
+                COOK_STIR_RADIUS * np.cos(angle),
+                COOK_STIR_RADIUS * np.sin(angle),
+                0.005 + APPLE_RADIUS + 0.008,
+            ]
+            target = object_goal(circle)
+            return target, POUR_TOLERANCE, close, task.stirred_passes >= task.stir_passes + 0.1
+        raise ValueError(f"Unknown Cook sub-goal {phase!r} of {name!r}.")
+
+
+#: Cook's sub-goals per sub-task, in order (see `CookView`).
+COOK_PHASES = {
+    "eggs": ("above", "descend", "close", "lift", "carry", "pour", "level", "above_bin", "into_bin")
+    + ("release", "withdraw"),
+    "flour": ("above", "descend", "close", "lift", "carry", "pour", "level", "above_shelf", "onto_shelf")
+    + ("release", "withdraw"),
+    "apple": ("above", "descend", "close", "lift", "above_bowl", "into_bowl", "stir", "release", "withdraw"),
+}
+
+
+def cook_pour_point_offset(task: Any) -> np.ndarray:
+    """The pour point's offset from the grip site with the hand at home (world frame, m): where the egg
+    container's lip is relative to its handle's grasp point, as it stands on the shelf (upright)."""
+    return task.site_pose(task.lip_sites["eggs"])[0] - task.grasp_point(0)
+
+
 #: Planar env classes and robosuite task classes (by name) -> their view.
 VIEWS: dict[str, type[TaskView]] = {
     "PlanarSineEnv": SineView,
@@ -194,6 +387,7 @@ VIEWS: dict[str, type[TaskView]] = {
     "PlanarReachEnv": ReachView,
     "Feed": FeedView,
     "Pour": PourView,
+    "Cook": CookView,
 }
 
 
