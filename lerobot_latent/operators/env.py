@@ -189,9 +189,9 @@ class OperatorEnv(gym.Wrapper):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
-        if self.operator is None:
-            if self.participant is None:
-                self.participant = 0 if seed is None else int(seed)
+        if self.participant is None:
+            self.participant = 0 if seed is None else int(seed)
+        if self.operator is None:  # (a study may have set the participant's operator of an earlier task)
             self.operator = self.operator_config.make(
                 self.axes, self.num_modes, self.participant, step_s=self.env.unwrapped.dt
             )

@@ -5,6 +5,9 @@ simulated operator. Sub-env `i` of the vector env is participant `start_seed + i
 (the wrapper takes the participant's seed from its first reset), so every condition meets the same
 people. Each participant first has `familiarization` unrecorded trials (the operator learns the
 interface), then `trials` recorded ones; the wrapper's episode records give the per-trial measures.
+A study of several tasks per condition (the cooking study's sub-tasks, then the recipe) passes one
+`operators` dict to every `run_condition` of a condition, so what each participant has learned carries
+over from task to task (the vector env is synchronous: the operators live in this process).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import eval_policy_all
 
 from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
+from lerobot_latent.operators.base import Operator
 from lerobot_latent.operators.env import EpisodeRecord
 from lerobot_latent.tasks.base import LatentTaskConfig
 
@@ -62,9 +66,14 @@ def run_condition(
     familiarization: int,
     trials: int,
     start_seed: int = 0,
+    operators: dict[int, Operator] | None = None,
 ) -> list[Trial]:
     """Evaluate the checkpoint at `policy_path` with LeRobot's `eval_policy_all`; return the recorded
-    trials of every participant, in order."""
+    trials of every participant, in order.
+
+    `operators` (participant index → operator): the participants' operators from an earlier run of the
+    same condition, used instead of new ones; every participant's operator is stored back into it.
+    """
     refuse_unsafe_processors(policy_path)
     policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
     policy_cfg.pretrained_path = Path(policy_path)
@@ -79,6 +88,9 @@ def run_condition(
             env_cfg=env_cfg, policy_cfg=policy_cfg
         )
         processors = (env_preprocessor, env_postprocessor, preprocessor, postprocessor)
+        vector_env = next(iter(next(iter(envs.values())).values()))
+        if operators:
+            vector_env.set_attr("operator", [operators.get(i) for i in range(participants)])
         phases = [(familiarization, start_seed), (trials, start_seed + RECORDED_SEED_OFFSET)]
         with torch.no_grad():
             for count, seed in phases:
@@ -86,8 +98,9 @@ def run_condition(
                     eval_policy_all(
                         envs, policy, *processors, n_episodes=count * participants, start_seed=seed
                     )
-        vector_env = next(iter(next(iter(envs.values())).values()))
-        records = vector_env.call("episodes")
+        records = vector_env.get_attr("episodes")
+        if operators is not None:
+            operators.update(enumerate(vector_env.get_attr("operator")))
     finally:
         close_envs(envs)
     recorded_seeds = set(

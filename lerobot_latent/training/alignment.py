@@ -57,15 +57,22 @@ def _feed_directions(env) -> np.ndarray:
     return np.stack([[0.0, 1.0, 0.0], toward / np.linalg.norm(toward)], axis=1)
 
 
+def _grip_site(env, q: np.ndarray) -> np.ndarray:
+    task_env = env.task_env
+    return np.stack([task_env.site_position_at(state[:7], task_env.grip_site) for state in q])
+
+
 #: Tasks the alignment knows, by `--env.type`. Planar tasks: stick right moves the end effector right
 #: (+x), and for 2-DoF latents stick up moves it up (+y); Rotate: stick right turns the box
-#: counter-clockwise.
+#: counter-clockwise. Cook: stick x moves the gripper along the shelf (world +y), stick y away from the
+#: person, toward the shelf (world +x).
 ALIGNMENT_TASKS: dict[str, AlignmentTask] = {
     "planar_sine": AlignmentTask(_planar_end_effector, lambda env: np.array([[1.0], [0.0]])),
     "planar_reach": AlignmentTask(_planar_end_effector, lambda env: np.array([[1.0], [0.0]])),
     "planar_circle": AlignmentTask(_planar_end_effector, lambda env: np.eye(2)),
     "planar_rotate": AlignmentTask(_rotate_angle, lambda env: np.array([[1.0]])),
     "robosuite_feed": AlignmentTask(_feed_tip, _feed_directions),
+    "robosuite_cook": AlignmentTask(_grip_site, lambda env: np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]])),
 }
 
 
