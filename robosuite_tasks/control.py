@@ -44,6 +44,29 @@ class Reach:
         return (1 - s) ** 2 * self.start + 2 * (1 - s) * s * self.via + s**2 * self.end
 
 
+def bent_reach(
+    start: np.ndarray,
+    end: np.ndarray,
+    rng: np.random.Generator,
+    duration_range: tuple[float, float],
+    max_arc: float,
+    lateral_spread: float,
+    max_warp: float,
+) -> Reach:
+    """A randomly varied `Reach` from `start` to `end`, as a person's reaches vary.
+
+    The path bends through a via point up to `max_arc` (uniform) above the middle of the straight line
+    and `lateral_spread` (standard deviation) to its side, horizontally; the duration is drawn from
+    `duration_range` and the speed-profile warp from ±`max_warp`.
+    """
+    horizontal = (end - start)[:2]
+    direction = horizontal / max(np.linalg.norm(horizontal), 1e-9)
+    side = np.array([-direction[1], direction[0], 0.0])
+    via = (start + end) / 2 + [0.0, 0.0, rng.uniform(0.0, max_arc)]
+    via = via + side * rng.normal(0.0, lateral_spread)
+    return Reach(start, via, end, rng.uniform(*duration_range), rng.uniform(-max_warp, max_warp))
+
+
 def site_jacobian(env: AssistiveEnv, site: str) -> np.ndarray:
     """Jacobian (6 × 7) of a site's linear and angular velocity with respect to the arm joint velocities."""
     model, data = env.sim.model._model, env.sim.data._data

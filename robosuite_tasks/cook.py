@@ -80,7 +80,8 @@ class Cook(GraspingEnv):
         return_tolerance: Largest distance of the returned flour from its requested place, m.
         upright_tolerance: Largest tilt of the returned flour container, rad.
         stir_passes: Full turns about the bowl's axis that make a stir.
-        **kwargs: `GraspingEnv` arguments (grasp assist tolerances, control rate, cameras, seed).
+        **kwargs: `GraspingEnv` arguments (grasp assist tolerances, control rate, cameras, seed); the
+            assist is always on.
     """
 
     home_qpos = Pour.home_qpos
@@ -159,7 +160,7 @@ class Cook(GraspingEnv):
         self.flour_fraction = float(np.mean(flour_fraction_range))
         self.return_y = 0.0
         self.stir_angle, self.previous_stir_angle = 0.0, None
-        super().__init__(**kwargs)
+        super().__init__(grasp_assist=True, **kwargs)
 
     # --- model ------------------------------------------------------------------------------------
     def _make_objects(self) -> list[MujocoObject]:

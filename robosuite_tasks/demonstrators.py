@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from robosuite_tasks.assistive_env import GRIPPER_CLOSED, AssistiveEnv
-from robosuite_tasks.control import PoseTracker, Reach
+from robosuite_tasks.control import PoseTracker, Reach, bent_reach
 from robosuite_tasks.feed import Feed
 from robosuite_tasks.pour import BOWL_HEIGHT, Pour
 
@@ -67,12 +67,8 @@ class FeedDemonstrator(Demonstrator):
         self.tracker = PoseTracker(self.env.tip_site, self.env.home_qpos, self.env.max_joint_velocity)
         start, self.rotation = self.env.site_pose(self.env.tip_site)
         end = self.env.goal_point() + [*rng.uniform(-0.004, 0.004, size=2), rng.uniform(*self.hover_range)]
-        direction = (end - start)[:2] / np.linalg.norm((end - start)[:2])
-        side = np.array([-direction[1], direction[0], 0.0])
-        via = (start + end) / 2 + [0.0, 0.0, rng.uniform(0.0, self.max_arc)]
-        via = via + side * rng.normal(0.0, self.lateral_spread)
-        self.reach = Reach(
-            start, via, end, rng.uniform(*self.duration_range), rng.uniform(-self.max_warp, self.max_warp)
+        self.reach = bent_reach(
+            start, end, rng, self.duration_range, self.max_arc, self.lateral_spread, self.max_warp
         )
         self.t = 0.0
         self.dt = self.env.control_timestep

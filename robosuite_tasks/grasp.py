@@ -6,25 +6,20 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
-from robosuite.models.tasks import ManipulationTask
+from robosuite.models.objects import MujocoObject
 
 from lerobot_latent.tasks.base import VectorFeature
-from robosuite_tasks.assistive_env import AssistiveEnv
 from robosuite_tasks.grasp_objects import DESIGNS, GraspableObject
-
-#: Gripper button values (robosuite's Panda gripper integrates the sign: +1 closes, -1 opens).
-GRIPPER_OPEN, GRIPPER_SHUT = -1.0, 1.0
-#: Finger joint positions of the fully open gripper (8 cm between the pads).
-OPEN_FINGERS = (0.04, -0.04)
+from robosuite_tasks.grasping import GRIPPER_OPEN as GRIPPER_OPEN  # re-exported: tests drive the button
+from robosuite_tasks.grasping import GraspingEnv
 
 
-class Grasp(AssistiveEnv):
+class Grasp(GraspingEnv):
     """An object stands on the table; the user wants it grasped in a hidden style and lifted.
 
-    Unlike Feed and Pour the hand starts empty and open: the gripper button (the action's 8th entry)
-    closes the fingers on the object and the grasp holds by friction alone (no weld or other assist).
+    Unlike Feed and Pour the hand starts empty and open (`GraspingEnv`): the gripper button (the
+    action's 8th entry) closes the fingers on the object and the grasp holds by friction alone
+    (`GraspingEnv`'s weld assist stays off).
 
     The hidden style s ∈ [-1, 1] chooses where the object is grasped, continuously along its axis
     (`GraspSpectrum`: the drill from the base through the handle to the bit, the water bottle from side
@@ -86,7 +81,7 @@ class Grasp(AssistiveEnv):
         self.style = 0.0
         self.start_height = 0.0
         self.steps_held = 0
-        super().__init__(**kwargs)
+        super().__init__(grasp_assist=False, **kwargs)
         self.hold_steps = int(round(hold_time * self.control_freq))
 
     @property
@@ -104,19 +99,9 @@ class Grasp(AssistiveEnv):
         )
 
     # --- model ------------------------------------------------------------------------------------
-    def _load_model(self) -> None:
-        """Table arena, the Panda at home with an empty hand, and the object."""
-        ManipulationEnv._load_model(self)  # not AssistiveEnv's: no tool in the hand
-        robot = self.robots[0]
-        robot.init_qpos = np.array(self.home_qpos)
-        robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
-        arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
-        arena.set_origin([0, 0, 0])
+    def _make_objects(self) -> list[MujocoObject]:
         self.object = GraspableObject(self.task_variant, self.design)
-        self.objects = [self.object]
-        self.model = ManipulationTask(
-            mujoco_arena=arena, mujoco_robots=[robot.robot_model], mujoco_objects=self.objects
-        )
+        return [self.object]
 
     def _setup_references(self) -> None:
         super()._setup_references()
@@ -125,14 +110,6 @@ class Grasp(AssistiveEnv):
         self.finger_geoms = [gripper.important_geoms["left_finger"], gripper.important_geoms["right_finger"]]
 
     # --- episode ----------------------------------------------------------------------------------
-    def _reset_internal(self) -> None:
-        """Robot at home with the gripper open, then the object placed and the style drawn."""
-        ManipulationEnv._reset_internal(self)  # not AssistiveEnv's: the fingers start open
-        self.sim.data.qpos[self.finger_qpos_indexes] = OPEN_FINGERS
-        self.robots[0].gripper["right"].current_action = np.array([GRIPPER_SHUT, GRIPPER_OPEN])
-        self._sample_episode()
-        self.sim.forward()
-
     def _sample_episode(self) -> None:
         xy = self.object_center + self.rng.uniform(-self.position_jitter, self.position_jitter, size=2)
         position = [*xy, self.table_height]
@@ -144,10 +121,7 @@ class Grasp(AssistiveEnv):
     # --- state ------------------------------------------------------------------------------------
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position of the object's origin (bottom center) and its rotation matrix."""
-        return (
-            np.array(self.sim.data.body_xpos[self.object_body_id]),
-            np.array(self.sim.data.body_xmat[self.object_body_id]).reshape(3, 3),
-        )
+        return self.body_pose(self.object_body_id)
 
     def grasp_target(self, style: float | None = None) -> tuple[np.ndarray, float]:
         """World grasp point of a style (default: the episode's) on the object axis, and the hand pitch."""

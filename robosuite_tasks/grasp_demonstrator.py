@@ -10,9 +10,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
-from robosuite_tasks.control import PoseTracker, Reach, minimum_jerk
+from robosuite_tasks.control import PoseTracker, Reach, bent_reach, minimum_jerk
 from robosuite_tasks.demonstrators import _task_env
-from robosuite_tasks.grasp import GRIPPER_OPEN, GRIPPER_SHUT, Grasp
+from robosuite_tasks.grasp import Grasp
+from robosuite_tasks.grasping import GRIPPER_CLOSE, GRIPPER_OPEN
 
 
 def hand_rotation(side: np.ndarray, pitch: float) -> np.ndarray:
@@ -40,7 +41,7 @@ class Segment:
 class GraspDemonstrator(Demonstrator):
     """Grasps the object at the episode's style and lifts it, as a person guiding the arm would.
 
-    From the home pose a bent, warped minimum-jerk reach (see `FeedDemonstrator`) brings the grip point
+    From the home pose a bent, warped minimum-jerk reach (`bent_reach`) brings the grip point
     to a pre-grasp `standoff` back from the style's grasp point along the hand's approach axis, while the
     hand turns to the style's pitch; a straight minimum-jerk approach moves it onto the grasp point; the
     gripper button closes for `close_time`; a minimum-jerk lift raises the object by `lift_range`; the
@@ -99,12 +100,8 @@ class GraspDemonstrator(Demonstrator):
         grasp, pitch = self.env.grasp_target()
         rotation = hand_rotation(side, pitch)
         pregrasp = grasp - rng.uniform(*self.standoff_range) * rotation[:, 2]
-        direction = (pregrasp - start) / max(np.linalg.norm(pregrasp - start), 1e-9)
-        side_step = np.cross([0.0, 0.0, 1.0], direction)
-        via = (start + pregrasp) / 2 + [0.0, 0.0, rng.uniform(0.0, self.max_arc)]
-        via = via + side_step * rng.normal(0.0, self.lateral_spread)
-        reach = Reach(
-            start, via, pregrasp, rng.uniform(*self.reach_range), rng.uniform(-self.max_warp, self.max_warp)
+        reach = bent_reach(
+            start, pregrasp, rng, self.reach_range, self.max_arc, self.lateral_spread, self.max_warp
         )
         approach = Reach(pregrasp, (pregrasp + grasp) / 2, grasp, rng.uniform(*self.approach_range))
         close = Reach(grasp, grasp, grasp, self.close_time)
@@ -115,8 +112,8 @@ class GraspDemonstrator(Demonstrator):
         return [
             Segment(reach, side, turn, GRIPPER_OPEN),
             Segment(approach, rotation, still, GRIPPER_OPEN),
-            Segment(close, rotation, still, GRIPPER_SHUT),
-            Segment(lift, rotation, still, GRIPPER_SHUT),
+            Segment(close, rotation, still, GRIPPER_CLOSE),
+            Segment(lift, rotation, still, GRIPPER_CLOSE),
         ]
 
     def segment_at(self, t: float) -> tuple[Segment, float]:

@@ -1,7 +1,8 @@
-"""An assistive scene whose gripper starts empty and grasps objects with the button, with a grasp assist.
+"""The empty-gripper base of the assistive tasks: the hand starts empty and open, the button grasps.
 
-The Panda's fingers close on an object physically (friction pads), and a *grasp assist* then holds it:
-a MuJoCo weld between the hand and the object that engages only while
+The Panda's fingers close on an object physically (friction pads). Without more (`grasp_assist=False`,
+the Grasp task) friction alone holds it. With `grasp_assist=True` (the Cook task) a *grasp assist* then
+holds it: a MuJoCo weld between the hand and the object that engages only while
 
 1. the gripper button is pressed (action entry 8 > 0),
 2. the grip site (between the finger pads) is within `grasp_tolerance` of the object's grasp point,
@@ -57,12 +58,14 @@ class Graspable:
 
 
 class GraspingEnv(AssistiveEnv):
-    """`AssistiveEnv` without a held tool: the gripper starts open and grasps `graspables` for real.
+    """`AssistiveEnv` without a held tool: the gripper starts open and grasps objects for real.
 
-    Subclasses provide `_make_objects` (all scene objects) and `_make_graspables` (those the assist can
-    hold), plus the task hooks of `AssistiveEnv`. `held` is the index of the held graspable (-1: none).
+    Subclasses provide `_make_objects` (all scene objects), with the assist `_make_graspables` (those it
+    can hold), plus the task hooks of `AssistiveEnv`. `held` is the index of the graspable the assist
+    holds (-1: none; always -1 without the assist).
 
     Args:
+        grasp_assist: Hold grasped `graspables` with the weld assist; without it only friction holds.
         grasp_tolerance: Largest distance from the grip site to the grasp point for the assist, m.
         width_tolerance: Largest |finger opening - object width| for the assist, m.
         grasp_angle_tolerance: Largest angle between the fingers' closing direction and a grasp axis, rad.
@@ -71,11 +74,13 @@ class GraspingEnv(AssistiveEnv):
 
     def __init__(
         self,
+        grasp_assist: bool = False,
         grasp_tolerance: float = 0.02,
         width_tolerance: float = 0.008,
         grasp_angle_tolerance: float = np.radians(25),
         **kwargs,
     ):
+        self.grasp_assist = grasp_assist
         self.grasp_tolerance = grasp_tolerance
         self.width_tolerance = width_tolerance
         self.grasp_angle_tolerance = grasp_angle_tolerance
@@ -84,12 +89,13 @@ class GraspingEnv(AssistiveEnv):
         super().__init__(**kwargs)
 
     def _make_graspables(self) -> list[Graspable]:
-        """The objects (among `_make_objects`) that the grasp assist can hold."""
+        """The objects (among `_make_objects`) that the grasp assist can hold (asked only with the assist)."""
         raise NotImplementedError
 
     # --- robosuite hooks --------------------------------------------------------------------------
     def _load_model(self) -> None:
-        """Table arena, the Panda at home with an empty hand, the objects, and one inactive weld each."""
+        """Table arena, the Panda at home with an empty hand, the objects, and with the assist one inactive
+        weld per graspable."""
         ManipulationEnv._load_model(self)  # AssistiveEnv's would put a tool in the hand
         robot = self.robots[0]
         robot.init_qpos = np.array(self.home_qpos)
@@ -108,7 +114,7 @@ class GraspingEnv(AssistiveEnv):
         arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
         arena.set_origin([0, 0, 0])
         self.objects = self._make_objects()
-        self.graspables = self._make_graspables()
+        self.graspables = self._make_graspables() if self.grasp_assist else []
         self.model = ManipulationTask(
             mujoco_arena=arena, mujoco_robots=[robot.robot_model], mujoco_objects=self.objects
         )
@@ -145,7 +151,8 @@ class GraspingEnv(AssistiveEnv):
         self.sim.forward()
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        """The grasp assist: release on an open button; engage once the grasp conditions hold."""
+        """The grasp assist (a no-op without graspables): release on an open button; engage once the grasp
+        conditions hold."""
         if policy_step:
             self.gripper_command = float(action[-1])
             if self.gripper_command < 0:

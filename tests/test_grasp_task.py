@@ -17,6 +17,7 @@ from lerobot_latent.tasks.robosuite import GRASP_VARIANTS, RobosuiteGraspConfig 
 from robosuite_tasks.grasp import GRIPPER_OPEN  # noqa: E402
 from robosuite_tasks.grasp_demonstrator import GraspDemonstrator  # noqa: E402
 from robosuite_tasks.grasp_objects import DESIGNS, GraspSpectrum  # noqa: E402
+from robosuite_tasks.grasping import GraspingEnv  # noqa: E402
 
 GYM_ID = "robosuite_tasks/Grasp-v0"
 
@@ -103,6 +104,17 @@ def test_demonstrator_succeeds_near_the_ends_of_the_spectrum(variant, style):
     last = infos[-1]
     assert last["is_success"], (variant, style, last)
     assert last["grasped"] and last["lift"] >= 0.1 and last["style_error"] <= 0.1
+
+
+def test_grasp_holds_by_friction_alone_on_the_shared_empty_gripper_base():
+    env = make_env("drill", style=0.0)
+    task_env = env.unwrapped.task_env
+    assert isinstance(task_env, GraspingEnv) and not task_env.grasp_assist
+    infos = run_episode(env, GraspDemonstrator(), seed=4)
+    # No weld in the model and nothing held by the assist, yet the object is lifted and held.
+    assert task_env.sim.model._model.neq == 0 and task_env.graspables == [] and task_env.held == -1
+    env.close()
+    assert infos[-1]["is_success"] and infos[-1]["grasped"] and infos[-1]["lift"] >= 0.1
 
 
 def test_grasp_at_the_wrong_style_is_rejected():

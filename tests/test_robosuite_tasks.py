@@ -181,3 +181,17 @@ def test_pour_demonstrator_tilts_within_its_limits_and_ends_upright():
     assert min(tilts) >= -1e-6 and max(tilts) <= demonstrator.max_tilt + 1e-6
     assert phases >= {"pour", "pause", "straighten"} and abs(tilts[-1]) < 1e-3
     assert info["is_success"], info
+
+
+def test_bent_reach_joins_its_ends_and_bends_within_its_limits():
+    from robosuite_tasks.control import bent_reach
+
+    start, end = np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.4, 1.1])
+    for seed in range(20):
+        reach = bent_reach(start, end, np.random.default_rng(seed), (1.0, 2.0), 0.06, 0.02, 0.3)
+        np.testing.assert_allclose(reach.position(0.0), start)
+        np.testing.assert_allclose(reach.position(reach.duration + 1.0), end)
+        bend = reach.via - (start + end) / 2
+        assert 1.0 <= reach.duration <= 2.0 and abs(reach.warp) <= 0.3 and 0.0 <= bend[2] <= 0.06
+        # The sideways bend is horizontal and across the line (x, y ⟂ (0.3, 0.4)).
+        assert bend[:2] @ [0.3, 0.4] == pytest.approx(0.0, abs=1e-12)
