@@ -16,7 +16,15 @@ EXPECTED = {
     "planar_sine": {"recon_rel_pca", "control_rel_pca", "r2", *JOYSTICK, *PROPORTIONAL},
     "planar_rotate": {"recon_rel_pca", "control_rel_pca", "r2", *JOYSTICK, *PROPORTIONAL},
     "planar_circle": {"recon_rel_pca", "control_rel_pca", "latent_angle_deg", *JOYSTICK},
-    "planar_reach": {"recon_rel_pca", "control_rel_pca", "reach_final_dist", "reach_path_length", *JOYSTICK},
+    "planar_reach": {
+        "recon_rel_pca",
+        "control_rel_pca",
+        "reach_final_dist",
+        "reach_path_length",
+        "reach_full_final_dist",
+        "reach_full_path_length",
+        *JOYSTICK,
+    },
 }
 
 
@@ -33,6 +41,7 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
         "--steps=200",
         "--control_pairs=20",
         "--control_iterations=10",
+        "--seeds_per_job=1",
     ]
     subprocess.run(command, check=True, capture_output=True, timeout=300)
     results = json.loads((output_dir / "results.json").read_text())
@@ -49,7 +58,26 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
     table = (output_dir / "results.md").read_text()
     assert "(0.0374 ± 0.004)" in table  # the paper's Sine cVAE accuracy, next to ours
     run = json.loads((output_dir / "run.json").read_text())
-    assert run["config"]["seeds"] == 2 and run["timings_s"]["total_s"] > 0
+    assert run["config"]["seeds"] == 2 and run["timings_s"]["total_s"] > 0 and run["timings_s"]["cpu_s"] > 0
+    lines = [json.loads(line) for line in (output_dir / "measured.jsonl").read_text().splitlines()]
+    assert sorted((r["task"], r["model"], r["seed"]) for r in lines) == sorted(
+        (t, m, s) for t in TASKS for m in MODELS for s in range(2)
+    )
+    for task in TASKS:
+        reach = results[task]["pca"].get("reach_full_final_dist")
+        if reach is not None:  # ±1 is in the paper's grid: the variant is never closer
+            assert reach["mean"] >= results[task]["pca"]["reach_final_dist"]["mean"] - 1e-12
+
+
+def test_jobs_group_seeds_and_put_every_model_of_the_first_group_first(tmp_path):
+    from lerobot_latent.evaluation.reproduce import make_jobs
+
+    jobs = make_jobs(ReproduceConfig(seeds=7, seeds_per_job=5), tmp_path)
+    assert len(jobs) == 2 * len(TASKS) * len(MODELS)
+    assert [job.seeds for job in jobs[:20]] == [(0, 1, 2, 3, 4)] * 20
+    assert all(job.seeds == (5, 6) for job in jobs[20:])
+    assert [job.model == "pca" for job in jobs[:20]] == [False] * 16 + [True] * 4
+    assert sum(job.save_dir is not None for job in jobs) == len(TASKS) * len(MODELS)
 
 
 def test_quick_preset_and_bad_input():
@@ -60,6 +88,8 @@ def test_quick_preset_and_bad_input():
         ReproduceConfig(models=["cvae"])
     with pytest.raises(ValueError, match="unknown task"):
         ReproduceConfig(tasks=["planar_square"])
+    with pytest.raises(ValueError, match="--seeds_per_job"):
+        ReproduceConfig(seeds_per_job=0)
 
 
 def test_refuses_a_non_empty_output_dir(tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lerobot_latent.evaluation.decoder import LatentDecoder
+from lerobot_latent.evaluation.decoder import EnsembleDecoder, LatentDecoder
 
 
 def sample_pairs(
@@ -33,35 +33,40 @@ def sample_pairs(
 
 
 def shoot(
-    decoder: LatentDecoder,
+    decoder: LatentDecoder | EnsembleDecoder,
     starts: Tensor,
     goals: Tensor,
-    horizons: np.ndarray,
+    horizons: np.ndarray | Tensor,
     error: Callable[[Tensor, Tensor], Tensor],
     dt: float,
     iterations: int = 100,
     lr: float = 0.3,
     seed: int = 0,
+    init: Tensor | None = None,
 ) -> np.ndarray:
     """Minimum of `error(q_K, goal)` over latent sequences `z_1..z_K`, `|z| ≤ latent_range`, per pair.
 
     Pair `i` may act for `horizons[i]` steps (the robot holds still afterwards). Latents are parameterized
     as `latent_range·tanh(u)` and optimized with Adam on the squared error; the best error seen at any
     iteration is returned, so the result is an upper bound on each model's true minimum, found with the
-    same budget for every model.
+    same budget for every model. `u` starts at `init` `(..., B, K, d)`, by default `0.1·N(0, 1)` drawn
+    with `seed`. Leading dimensions of `starts`, `goals` and `horizons` (e.g. the members of an
+    `EnsembleDecoder`) are kept: Adam acts per element, so each slice is searched independently.
     """
     horizons = torch.as_tensor(horizons)
     k_max = int(horizons.max())
-    active = (torch.arange(k_max)[None, :] < horizons[:, None]).float()[..., None]
-    generator = torch.Generator().manual_seed(seed)
-    u = (0.1 * torch.randn(len(starts), k_max, decoder.latent_dim, generator=generator)).requires_grad_()
+    active = (torch.arange(k_max) < horizons[..., None]).float()[..., None]
+    if init is None:
+        generator = torch.Generator().manual_seed(seed)
+        init = 0.1 * torch.randn(*starts.shape[:-1], k_max, decoder.latent_dim, generator=generator)
+    u = init[..., :k_max, :].clone().requires_grad_()
     optimizer = torch.optim.Adam([u], lr=lr)
-    best = torch.full((len(starts),), torch.inf)
+    best = torch.full(starts.shape[:-1], torch.inf)
     for _ in range(iterations + 1):
         latents = decoder.latent_range * torch.tanh(u)
         q = starts
         for k in range(k_max):
-            q = q + active[:, k] * decoder(latents[:, k], q) * dt
+            q = q + active[..., k, :] * decoder(latents[..., k, :], q) * dt
         errors = error(q, goals)
         best = torch.minimum(best, errors.detach())
         optimizer.zero_grad()

@@ -3,6 +3,8 @@ planar dynamics `q' = q + clip(a)·dt` in torch, for rollouts and gradient-based
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.utils.constants import OBS_STATE
@@ -50,19 +52,23 @@ class LatentDecoder(nn.Module):
         self.latent_dim = config.latent_dim
         self.latent_range = config.latent_range
         state_dim = config.input_features[OBS_STATE].shape[0]
-        self.state_scale, self.state_offset = _affine(
-            lambda x: preprocessor({OBS_STATE: x})[OBS_STATE], state_dim
-        )
-        self.action_scale, self.action_offset = _affine(
+        # Buffers, so that `EnsembleDecoder` stacks them with the model's.
+        state_scale, state_offset = _affine(lambda x: preprocessor({OBS_STATE: x})[OBS_STATE], state_dim)
+        action_scale, action_offset = _affine(
             lambda x: unnormalize_action(postprocessor, x), config.action_dim
         )
         safety = next(step for step in postprocessor.steps if isinstance(step, LatentActionSafetyStep))
-        self.low = torch.clamp(
-            torch.as_tensor(safety.action_min, dtype=torch.float32), min=-max_joint_velocity
-        )
-        self.high = torch.clamp(
-            torch.as_tensor(safety.action_max, dtype=torch.float32), max=max_joint_velocity
-        )
+        low = torch.clamp(torch.as_tensor(safety.action_min, dtype=torch.float32), min=-max_joint_velocity)
+        high = torch.clamp(torch.as_tensor(safety.action_max, dtype=torch.float32), max=max_joint_velocity)
+        for name, value in [
+            ("state_scale", state_scale),
+            ("state_offset", state_offset),
+            ("action_scale", action_scale),
+            ("action_offset", action_offset),
+            ("low", low),
+            ("high", high),
+        ]:
+            self.register_buffer(name, value)
         for parameter in self.model.parameters():
             parameter.requires_grad_(False)
 
@@ -72,6 +78,34 @@ class LatentDecoder(nn.Module):
         normalized = self.model.decode(latent, state * self.state_scale + self.state_offset)
         action = normalized * self.action_scale + self.action_offset
         return torch.minimum(torch.maximum(action, self.low), self.high)
+
+
+class EnsembleDecoder(nn.Module):
+    """Several `LatentDecoder`s of the same architecture evaluated as one batched function: stick inputs
+    `(E, B, d)` at states `(E, B, n)` give member `e`'s joint velocities in row `e`, `(E, B, a)`.
+
+    Args:
+        decoders: The members (e.g. the seeds of one model type, each with its own processors).
+    """
+
+    def __init__(self, decoders: list[LatentDecoder]):
+        super().__init__()
+        if not decoders:
+            raise ValueError("EnsembleDecoder needs at least one LatentDecoder.")
+        self.latent_dim = decoders[0].latent_dim
+        self.latent_range = decoders[0].latent_range
+        if any((d.latent_dim, d.latent_range) != (self.latent_dim, self.latent_range) for d in decoders):
+            raise ValueError("EnsembleDecoder members must share latent_dim and latent_range.")
+        self.params, self.buffers = torch.func.stack_module_state(decoders)
+        template = copy.deepcopy(decoders[0]).to("meta")
+        self.members = torch.func.vmap(
+            lambda params, buffers, latent, state: torch.func.functional_call(
+                template, (params, buffers), (latent, state)
+            )
+        )
+
+    def forward(self, latent: Tensor, state: Tensor) -> Tensor:
+        return self.members(self.params, self.buffers, latent, state)
 
 
 def rollout(decoder: LatentDecoder, state: Tensor, latents: Tensor, dt: float) -> Tensor:

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from lerobot_latent.evaluation import metrics
 from lerobot_latent.evaluation.control import sample_pairs, shoot
-from lerobot_latent.evaluation.decoder import LatentDecoder, end_effector, rollout
+from lerobot_latent.evaluation.decoder import EnsembleDecoder, LatentDecoder, end_effector, rollout
 from lerobot_latent.evaluation.joystick import proportionality
 from lerobot_latent.evaluation.tasks import EvalTask
 from lerobot_latent.tasks.planar import kinematics
@@ -64,19 +64,51 @@ def controllability(
     s: EvalSettings,
 ) -> float:
     """Mean minimum final error between test-set (start, goal) pairs of the same episode."""
-    rng = np.random.default_rng(0)
-    first, last = sample_pairs(test_episodes, s.control_pairs, s.control_min_gap, s.control_max_gap, rng)
+    return ensemble_controllability(task, env, [decoder], [test_states], [test_episodes], s)[0]
+
+
+def ensemble_controllability(
+    task: EvalTask,
+    env,
+    decoders: list[LatentDecoder],
+    test_states: list[Tensor],
+    test_episodes: list[np.ndarray],
+    s: EvalSettings,
+) -> list[float]:
+    """`controllability` of each decoder on its own test set, searched for all of them at once.
+
+    Each member gets the pairs and the initial latents it gets alone (the same random draws), so its
+    result is that of `controllability` up to floating-point rounding of the batched decoder.
+    """
+    starts, goals, horizons, inits = [], [], [], []
+    for states, episodes in zip(test_states, test_episodes, strict=True):
+        rng = np.random.default_rng(0)
+        first, last = sample_pairs(episodes, s.control_pairs, s.control_min_gap, s.control_max_gap, rng)
+        starts.append(states[first])
+        goals.append(states[last])
+        horizons.append(torch.as_tensor(2 * (last - first)))
+        k_max = int(horizons[-1].max())
+        generator = torch.Generator().manual_seed(0)
+        inits.append(0.1 * torch.randn(s.control_pairs, k_max, decoders[0].latent_dim, generator=generator))
+    k_max = max(init.shape[1] for init in inits)
+    inits = [nn.functional.pad(init, (0, 0, 0, k_max - init.shape[1])) for init in inits]
+    single = len(decoders) == 1  # one decoder alone, unbatched (exactly the search of one model)
+
+    def batched(values: list[Tensor]) -> Tensor:
+        return values[0] if single else torch.stack(values)
+
     errors = shoot(
-        decoder,
-        test_states[first],
-        test_states[last],
-        horizons=2 * (last - first),
+        decoders[0] if single else EnsembleDecoder(decoders),
+        batched(starts),
+        batched(goals),
+        horizons=batched(horizons),
         error=lambda q, goal: task.control_error(env, q, goal),
         dt=env.dt,
         iterations=s.control_iterations,
         lr=s.control_lr,
+        init=batched(inits),
     )
-    return float(errors.mean())
+    return [float(member.mean()) for member in errors.reshape(len(decoders), -1)]
 
 
 def consistency_states(task: EvalTask, env, test_states: np.ndarray, s: EvalSettings) -> np.ndarray:
@@ -120,13 +152,25 @@ def reach_rollouts(env, decoder: LatentDecoder, grid: np.ndarray, steps: int) ->
     return end_effector(states.double(), env.link_length).numpy()
 
 
-def reach(env, decoder: LatentDecoder, episode_length: int, s: EvalSettings) -> tuple[float, float]:
-    """Mean final distance to sampled goals and path length, holding the best constant z for each goal."""
-    paths = reach_rollouts(env, decoder, np.linspace(-1.0, 1.0, s.reach_grid), episode_length)
+def reach(env, decoder: LatentDecoder, episode_length: int, s: EvalSettings) -> dict[str, float]:
+    """The paper's reach test: mean final distance to sampled goals and path length, holding the best
+    constant z of the grid for each goal (`reach_final_dist`, `reach_path_length`).
+
+    Also, as a clearly separate variant, the same with only full deflection held (z = -1 or +1, whichever
+    ends closer): `reach_full_final_dist`, `reach_full_path_length`. For a latent that means "how fast,
+    towards which side" this is the constant input an operator would hold; it is never better than the
+    paper's measure, whose grid includes ±1.
+    """
+    grid = np.linspace(-1.0, 1.0, s.reach_grid)
+    paths = reach_rollouts(env, decoder, grid, episode_length)
     goals = env.region.sample(np.random.default_rng(0), s.reach_goals)
     distances = np.linalg.norm(paths[None, :, -1] - goals[:, None], axis=-1)
-    best = distances.argmin(axis=1)
-    return float(distances.min(axis=1).mean()), float(metrics.path_length(paths[best]).mean())
+    results = {}
+    for name, columns in (("reach", np.arange(len(grid))), ("reach_full", np.array([0, len(grid) - 1]))):
+        best = columns[distances[:, columns].argmin(axis=1)]
+        results[f"{name}_final_dist"] = float(distances[np.arange(len(goals)), best].mean())
+        results[f"{name}_path_length"] = float(metrics.path_length(paths[best]).mean())
+    return results
 
 
 def evaluate_model(
@@ -137,10 +181,16 @@ def evaluate_model(
     test_episodes: np.ndarray,
     episode_length: int,
     settings: EvalSettings,
+    control_error: float | None = None,
 ) -> dict[str, float]:
-    """Every metric that applies to `task`, in absolute units (relative ones are formed across models)."""
-    states = torch.as_tensor(test_states, dtype=torch.float32)
-    results = {"control_error": controllability(task, env, decoder, states, test_episodes, settings)}
+    """Every metric that applies to `task`, in absolute units (relative ones are formed across models).
+
+    `control_error`: the controllability if already measured (e.g. by `ensemble_controllability`).
+    """
+    if control_error is None:
+        states = torch.as_tensor(test_states, dtype=torch.float32)
+        control_error = controllability(task, env, decoder, states, test_episodes, settings)
+    results = {"control_error": control_error}
     if task.progress is not None:
         results["r2"] = consistency_r2(task, env, decoder, test_states, settings)
         results.update(
@@ -154,7 +204,5 @@ def evaluate_model(
     if task.disentanglement:
         results["latent_angle_deg"] = disentanglement_deg(env, decoder, test_states, settings)
     if task.reach:
-        results["reach_final_dist"], results["reach_path_length"] = reach(
-            env, decoder, episode_length, settings
-        )
+        results.update(reach(env, decoder, episode_length, settings))
     return results

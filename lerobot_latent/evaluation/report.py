@@ -13,6 +13,8 @@ METRICS = {
     "latent_angle_deg": "z₁/z₂ angle (°)",
     "reach_final_dist": "reach final distance",
     "reach_path_length": "reach path length",
+    "reach_full_final_dist": "variant, z = ±1 held: final distance",
+    "reach_full_path_length": "variant, z = ±1 held: path length",
     "zero_input_ratio": "‖φ(0, s)‖ / median ‖a‖",
     "reachable_fraction": "demos within ±1",
     "monotone_fraction": "monotone states",

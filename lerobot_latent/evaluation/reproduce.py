@@ -7,12 +7,15 @@ Example:
 Records every task once, trains each model type with `--seeds` seeds on it (in `--workers` processes),
 evaluates accuracy, controllability, consistency, disentanglement and reach, and writes `results.json`
 (`task → model → metric → {mean, std, n}`), `results.md` (measured next to the paper's values), `run.json`
-(settings and timings) and one PNG figure per task. Seed 0 of every model is kept under `models/`.
+(settings and timings) and one PNG figure per task; `measured.jsonl` collects every model's measures as
+its job finishes. Seed 0 of every model is kept under `models/`.
 """
 
 import dataclasses
 import json
 import logging
+import os
+import resource
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -59,6 +62,9 @@ class ReproduceConfig:
         control_iterations: Adam iterations of the controllability search.
         control_lr: Adam learning rate of the controllability search.
         workers: Parallel processes (one torch thread each).
+        seeds_per_job: Seeds of one (task, model) trained together as one batched ensemble in one process
+            (the results per seed are the same in distribution as training them one by one; more seeds per
+            job train faster, fewer balance the workers better).
         quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
         overwrite: Delete an existing `output_dir` first.
@@ -78,6 +84,7 @@ class ReproduceConfig:
     control_iterations: int = 100
     control_lr: float = 0.3
     workers: int = 2
+    seeds_per_job: int = 5
     quick: bool = False
     overwrite: bool = False
 
@@ -95,7 +102,15 @@ class ReproduceConfig:
             raise ValueError(f"--models has unknown model(s) {bad}; choose from {list(MODELS)}.")
         if "pca" not in self.models:
             raise ValueError("--models must include 'pca': accuracy and controllability are relative to it.")
-        for name in ("seeds", "num_pairs", "steps", "batch_size", "control_pairs", "workers"):
+        for name in (
+            "seeds",
+            "num_pairs",
+            "steps",
+            "batch_size",
+            "control_pairs",
+            "workers",
+            "seeds_per_job",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
 
@@ -113,38 +128,45 @@ def prepare_output_dir(cfg: ReproduceConfig) -> Path:
 
 
 def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
-    """Every (task, model, seed); neural models first so the cheap PCA fits fill the gaps at the end."""
+    """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
+    before the second (so a partial run has every model), the neural models of a group first so the cheap
+    PCA fits fill the gaps."""
     train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
     )
+    groups = [
+        tuple(range(first, min(first + cfg.seeds_per_job, cfg.seeds)))
+        for first in range(0, cfg.seeds, cfg.seeds_per_job)
+    ]
     jobs = [
         Job(
             task=task,
             model=model,
-            seed=seed,
+            seeds=seeds,
             dataset_root=str(dataset_root(output_dir, task)),
             train=train,
             evaluation=evaluation,
-            save_dir=str(output_dir / "models" / task / model) if seed == 0 else None,
+            save_dir=str(output_dir / "models" / task / model) if 0 in seeds else None,
         )
+        for seeds in groups
         for task in cfg.tasks
         for model in cfg.models
-        for seed in range(cfg.seeds)
     ]
-    return sorted(jobs, key=lambda job: job.model == "pca")
+    return sorted(jobs, key=lambda job: (job.seeds[0], job.model == "pca"))
 
 
 def reproduce(cfg: ReproduceConfig) -> dict:
     """Run the whole study and write its outputs; return the results dictionary."""
     output_dir = prepare_output_dir(cfg)
     timings = {}
+    load_start = os.getloadavg()
     start = time.perf_counter()
     record_tasks(cfg.tasks, output_dir, cfg.num_pairs, cfg.workers)
     timings["record_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    runs = run_jobs(make_jobs(cfg, output_dir), cfg.workers)
+    runs = run_jobs(make_jobs(cfg, output_dir), cfg.workers, output_dir / "measured.jsonl")
     timings["train_evaluate_s"] = time.perf_counter() - start
     results = aggregate(runs)
     results = {task: {m: results[task][m] for m in cfg.models} for task in cfg.tasks}
@@ -153,6 +175,10 @@ def reproduce(cfg: ReproduceConfig) -> dict:
     make_figures(output_dir, cfg.tasks)
     timings["figures_s"] = time.perf_counter() - start
     timings["total_s"] = sum(timings.values())
+    # CPU of this process and of its (finished) worker processes; the load average shows what else ran.
+    usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    timings["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in usage)
+    load = {"start": load_start, "end": os.getloadavg()}
 
     (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
@@ -160,11 +186,12 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         f"`lerobot-latent-reproduce --output_dir={cfg.output_dir}"
         + (" --quick=true" if cfg.quick else "")
         + f"`: {cfg.seeds} seeds, {cfg.num_pairs} pairs per task, {cfg.steps} training steps "
-        f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s."
+        f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s wall, "
+        f"{timings['cpu_s']:.0f} s CPU (load average {load['start'][0]:.1f} at the start)."
     )
     (output_dir / "results.md").write_text(results_markdown(results, header))
     (output_dir / "run.json").write_text(
-        json.dumps({"config": dataclasses.asdict(cfg), "timings_s": timings}, indent=2)
+        json.dumps({"config": dataclasses.asdict(cfg), "timings_s": timings, "load_average": load}, indent=2)
     )
     print(results_markdown(results, header))
     return results

@@ -112,6 +112,64 @@ def check_batch_size(config: LatentActionConfig, batch_size: int, n_train: int) 
         )
 
 
+@dataclass
+class TrainingRun:
+    """One policy ready to train: built and seeded, its processors, and its normalized train/test splits."""
+
+    policy: LatentActionPolicy
+    preprocessor: PolicyProcessorPipeline
+    postprocessor: PolicyProcessorPipeline
+    raw: dict[str, Tensor]
+    train_index: Tensor
+    test_index: Tensor
+    train: dict[str, Tensor]
+    test: dict[str, Tensor]
+
+
+def prepare_training(
+    policy_cfg: LatentActionConfig,
+    dataset: LeRobotDataset,
+    seed: int,
+    test_fraction: float = 0.1,
+    drop_non_finite: bool = False,
+) -> TrainingRun:
+    """Seed torch with `seed`, build the policy and its processors, and split the dataset by episode."""
+    if policy_cfg.pretrained_path:
+        check_checkpoint_features(policy_cfg, dataset)
+    torch.manual_seed(seed)
+    policy: LatentActionPolicy = make_policy(policy_cfg, ds_meta=dataset.meta)
+    policy.to("cpu")
+    keys = list(dict.fromkeys([*policy.config.condition_keys, ACTION]))
+    raw, episodes, stats = finite_columns(dataset, keys, drop_non_finite)
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=stats)
+    # The statistics may differ from the dataset's (non-finite frames dropped): the zero command too.
+    policy.model.zero_action.copy_(normalized_zero_action(policy.config, stats))
+
+    normalized = preprocessor(dict(raw))
+    normalized = {key: normalized[key] for key in raw}
+    train_index, test_index = split_by_episode(episodes, test_fraction, seed)
+    train = {key: value[train_index] for key, value in normalized.items()}
+    test = {key: value[test_index] for key, value in normalized.items()}
+    return TrainingRun(policy, preprocessor, postprocessor, raw, train_index, test_index, train, test)
+
+
+def training_result(run: TrainingRun, steps: int, train_time: float) -> TrainResult:
+    """The trained policy of `run` with its train and test MSE in action units."""
+    raw_action = run.raw[ACTION]
+    metrics = {
+        "model": run.policy.config.model,
+        "test_mse": reconstruction_mse(run.policy, run.test, raw_action[run.test_index], run.postprocessor),
+        "train_mse": reconstruction_mse(
+            run.policy, run.train, raw_action[run.train_index], run.postprocessor
+        ),
+        "steps": steps,
+        "train_time_s": train_time,
+        "n_train": len(run.train_index),
+        "n_test": len(run.test_index),
+    }
+    return TrainResult(run.policy, run.preprocessor, run.postprocessor, metrics)
+
+
 def train_latent_policy(
     policy_cfg: LatentActionConfig,
     dataset: LeRobotDataset,
@@ -129,41 +187,16 @@ def train_latent_policy(
     is 0 in the metrics), otherwise trained by gradient descent like the other models. Frames with a
     non-finite value are refused, or dropped when `drop_non_finite` (see `finite_columns`).
     """
-    if policy_cfg.pretrained_path:
-        check_checkpoint_features(policy_cfg, dataset)
-    torch.manual_seed(seed)
-    policy: LatentActionPolicy = make_policy(policy_cfg, ds_meta=dataset.meta)
-    policy.to("cpu")
-    keys = list(dict.fromkeys([*policy.config.condition_keys, ACTION]))
-    raw, episodes, stats = finite_columns(dataset, keys, drop_non_finite)
-    preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=stats)
-    # The statistics may differ from the dataset's (non-finite frames dropped): the zero command too.
-    policy.model.zero_action.copy_(normalized_zero_action(policy.config, stats))
-
-    normalized = preprocessor(dict(raw))
-    normalized = {key: normalized[key] for key in raw}
-    train_index, test_index = split_by_episode(episodes, test_fraction, seed)
-    if not (policy.config.model == "pca" and closed_form_pca):
-        check_batch_size(policy.config, batch_size, len(train_index))
-    train = {key: value[train_index] for key, value in normalized.items()}
-    test = {key: value[test_index] for key, value in normalized.items()}
-
+    run = prepare_training(policy_cfg, dataset, seed, test_fraction, drop_non_finite)
+    policy = run.policy
+    closed_form = policy.config.model == "pca" and closed_form_pca
+    if not closed_form:
+        check_batch_size(policy.config, batch_size, len(run.train_index))
     start = time.perf_counter()
-    if policy.config.model == "pca" and closed_form_pca:
-        fit_pca(policy, train[ACTION])
+    if closed_form:
+        fit_pca(policy, run.train[ACTION])
         steps = 0
     else:
-        fit(policy, train, steps, batch_size, progress)
-        policy.calibrate(train)
-    train_time = time.perf_counter() - start
-
-    metrics = {
-        "model": policy.config.model,
-        "test_mse": reconstruction_mse(policy, test, raw[ACTION][test_index], postprocessor),
-        "train_mse": reconstruction_mse(policy, train, raw[ACTION][train_index], postprocessor),
-        "steps": steps,
-        "train_time_s": train_time,
-        "n_train": len(train_index),
-        "n_test": len(test_index),
-    }
-    return TrainResult(policy, preprocessor, postprocessor, metrics)
+        fit(policy, run.train, steps, batch_size, progress)
+        policy.calibrate(run.train)
+    return training_result(run, steps, time.perf_counter() - start)

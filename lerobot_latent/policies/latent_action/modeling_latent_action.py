@@ -198,6 +198,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Training loss on a normalized batch of (state, action) pairs (module docstring)."""
+        terms = self.loss_terms(batch)
+        return terms.pop("loss"), {name: value.item() for name, value in terms.items()}
+
+    def loss_terms(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The training loss (`"loss"`) and its terms as tensors, without leaving torch (so that
+        `torch.func.vmap` can train an ensemble through it, see `training/ensemble.py`)."""
         state, action = self.condition(batch), batch[ACTION]
         mean, log_var = self.model.encode(state, action)
         if log_var is not None and self.training:
@@ -214,12 +220,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         zero = self.model.zero_action
         proportional_loss = nn.functional.mse_loss(scaled, alpha * action + (1 - alpha) * zero)
         loss = recon_loss + self.config.proportional_weight * proportional_loss
-        info = {"recon_loss": recon_loss.item(), "proportional_loss": proportional_loss.item()}
+        terms = {"recon_loss": recon_loss, "proportional_loss": proportional_loss}
         if log_var is not None:
             kl = -0.5 * torch.mean(torch.sum(1 + log_var - mean.pow(2) - log_var.exp(), dim=-1))
             loss = loss + self.config.kl_weight * kl
-            info["kl"] = kl.item()
-        return loss, info
+            terms["kl"] = kl
+        return {"loss": loss, **terms}
 
     @torch.no_grad()
     def reconstruct(self, batch: dict[str, Tensor]) -> Tensor:

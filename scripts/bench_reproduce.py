@@ -1,0 +1,81 @@
+"""Wall and CPU time of one `lerobot-latent-reproduce` job, seeds trained one by one (the old path) against
+the same seeds trained as one batched ensemble (the new path), in the same run and process.
+
+The job is the reproduction's own (`pipeline.run_job`): train every seed, then run every measure on its
+held-out test episodes, with the full run's settings (2,500 steps at batch 512, 1,000 control pairs) on
+a freshly recorded dataset of `--num_pairs` pairs. One torch thread, as in the reproduction's workers.
+The machine's load average is printed at the start and at the end: on a shared machine, compare the two
+paths of one run, not runs.
+
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_reproduce.py --task=planar_reach \
+        --model=cvae --seeds=2
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("PYNPUT_BACKEND", "dummy")
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import datasets  # noqa: E402
+import torch  # noqa: E402
+
+from lerobot_latent.evaluation.evaluate import EvalSettings  # noqa: E402
+from lerobot_latent.evaluation.pipeline import Job, TrainSettings, record_task, run_job  # noqa: E402
+from lerobot_latent.evaluation.tasks import TASKS  # noqa: E402
+from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS  # noqa: E402
+
+
+def timed(job: Job) -> tuple[float, float, list]:
+    """Wall seconds, CPU seconds of this process and the measured values of `run_job(job)`."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    measured = run_job(job)
+    return time.perf_counter() - wall, time.process_time() - cpu, measured
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="planar_sine", choices=list(TASKS))
+    parser.add_argument("--model", default="cvae", choices=[m for m in MODELS if m != "pca"])
+    parser.add_argument("--seeds", type=int, default=2, help="seeds of the job")
+    parser.add_argument("--num_pairs", type=int, default=10_000, help="pairs recorded for the dataset")
+    parser.add_argument("--steps", type=int, default=2500, help="training steps")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    datasets.disable_progress_bars()
+    with tempfile.TemporaryDirectory(prefix="bench_reproduce_") as tmp:
+        root = str(Path(tmp) / args.task)
+        record_task(args.task, root, args.num_pairs)
+        print(f"load average at start: {os.getloadavg()[0]:.2f}")
+        base = Job(
+            task=args.task,
+            model=args.model,
+            seeds=tuple(range(args.seeds)),
+            dataset_root=root,
+            train=TrainSettings(steps=args.steps),
+            evaluation=EvalSettings(),
+        )
+        one_by_one = dataclasses.replace(base, ensemble=False)
+        old_wall, old_cpu, old = timed(one_by_one)
+        new_wall, new_cpu, new = timed(base)
+    print(f"{args.task} {args.model}, {args.seeds} seeds, {args.steps} steps:")
+    print(f"  one by one (old): {old_wall:7.1f} s wall, {old_cpu:7.1f} s CPU")
+    print(
+        f"  ensemble (new):   {new_wall:7.1f} s wall, {new_cpu:7.1f} s CPU "
+        f"({old_wall / new_wall:.2f}x faster)"
+    )
+    for (_, _, seed, a), (_, _, _, b) in zip(old, new, strict=True):
+        shown = ", ".join(f"{name} {a[name]:.3g}/{b[name]:.3g}" for name in ("test_mse", "control_error"))
+        print(f"  seed {seed} old/new: {shown}")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
