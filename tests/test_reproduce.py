@@ -98,3 +98,32 @@ def test_refuses_a_non_empty_output_dir(tmp_path):
 
     with pytest.raises(FileExistsError, match="--overwrite=true"):
         prepare_output_dir(ReproduceConfig(output_dir=str(tmp_path)))
+
+
+def test_resume_runs_only_the_missing_jobs_and_gives_the_same_results(tmp_path):
+    from lerobot_latent.evaluation.reproduce import reproduce
+
+    settings = dict(
+        output_dir=str(tmp_path / "run"),
+        tasks=["planar_sine"],
+        models=["pca", "cae"],
+        seeds=2,
+        seeds_per_job=1,
+        num_pairs=600,
+        steps=50,
+        control_pairs=10,
+        control_iterations=3,
+        workers=1,
+    )
+    first = reproduce(ReproduceConfig(**settings))
+    log = tmp_path / "run" / "measured.jsonl"
+    lines = log.read_text().splitlines()
+    kept = [line for line in lines if json.loads(line)["model"] == "pca" or json.loads(line)["seed"] == 0]
+    log.write_text("\n".join(kept) + "\n")  # as if interrupted before the cAE of seed 1
+    with pytest.raises(ValueError, match="--steps=50 \\(now 60\\)"):
+        reproduce(ReproduceConfig(**{**settings, "steps": 60, "resume": True}))
+    resumed = reproduce(ReproduceConfig(**{**settings, "workers": 2, "resume": True}))
+    assert resumed == first
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["resumed_models"] == len(kept) == 3
+    assert len(log.read_text().splitlines()) == 4

@@ -68,10 +68,15 @@ def dataset_root(output_dir: Path, task: str) -> Path:
     return output_dir / "datasets" / task
 
 
+def episodes_for(task: str, num_pairs: int) -> int:
+    """Whole episodes recorded for `task` to hold about `num_pairs` state-action pairs (at least 2)."""
+    return max(2, math.ceil(num_pairs / TASKS[task].env_config().episode_length))
+
+
 def record_task(task: str, root: str, num_pairs: int, seed: int = 0) -> str:
     """Record `task` with about `num_pairs` state-action pairs (whole episodes) into `root`."""
     env_config = TASKS[task].env_config()
-    num_episodes = max(2, math.ceil(num_pairs / env_config.episode_length))
+    num_episodes = episodes_for(task, num_pairs)
     record_dataset(
         RecordConfig(
             env=env_config,

@@ -28,15 +28,18 @@ from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
     Job,
+    Measured,
     TrainSettings,
     aggregate,
     dataset_root,
+    episodes_for,
     record_tasks,
     run_jobs,
 )
 from lerobot_latent.evaluation.report import results_markdown
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+from lerobot_latent.training.data import check_dataset_root
 
 #: What `--quick` changes (only where the flag is still at its default).
 QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 1000, "control_pairs": 200}
@@ -68,6 +71,8 @@ class ReproduceConfig:
         quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
         overwrite: Delete an existing `output_dir` first.
+        resume: Continue an interrupted run in `output_dir` with the same settings: keep its recorded
+            datasets and the models already measured (`measured.jsonl`), run the remaining jobs.
     """
 
     output_dir: str = "outputs/reproduce"
@@ -87,6 +92,7 @@ class ReproduceConfig:
     seeds_per_job: int = 5
     quick: bool = False
     overwrite: bool = False
+    resume: bool = False
 
     def __post_init__(self) -> None:
         if self.quick:
@@ -102,6 +108,8 @@ class ReproduceConfig:
             raise ValueError(f"--models has unknown model(s) {bad}; choose from {list(MODELS)}.")
         if "pca" not in self.models:
             raise ValueError("--models must include 'pca': accuracy and controllability are relative to it.")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume=true keeps output_dir, --overwrite=true deletes it: pass one of them.")
         for name in (
             "seeds",
             "num_pairs",
@@ -115,16 +123,50 @@ class ReproduceConfig:
                 raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
 
 
+#: Settings that do not change the results: a run may be resumed with other values.
+RESUMABLE = ("workers", "overwrite", "resume")
+
+
 def prepare_output_dir(cfg: ReproduceConfig) -> Path:
+    """A new or emptied `output_dir`, or with `--resume`, the previous run's if its settings match."""
     output_dir = Path(cfg.output_dir)
     if output_dir.exists() and any(output_dir.iterdir()):
+        if cfg.resume:
+            check_resumable(cfg, output_dir)
+            return output_dir
         if not cfg.overwrite:
             raise FileExistsError(
-                f"--output_dir '{output_dir}' is not empty. Choose a new folder or pass --overwrite=true."
+                f"--output_dir '{output_dir}' is not empty. Choose a new folder, pass --overwrite=true, or "
+                "--resume=true to continue an interrupted run."
             )
         shutil.rmtree(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / "run.json").write_text(json.dumps({"config": dataclasses.asdict(cfg)}, indent=2))
     return output_dir
+
+
+def check_resumable(cfg: ReproduceConfig, output_dir: Path) -> None:
+    """Refuse to resume a run whose `run.json` is missing or whose settings differ from `cfg`."""
+    run_file = output_dir / "run.json"
+    if not run_file.is_file():
+        raise FileNotFoundError(
+            f"--resume=true: '{run_file}' is missing, so '{output_dir}' is not a lerobot-latent-reproduce "
+            "run. Choose its output_dir, or a new folder without --resume."
+        )
+    saved = json.loads(run_file.read_text())["config"]
+    current = dataclasses.asdict(cfg)
+    differ = [name for name in current if name not in RESUMABLE and saved.get(name) != current[name]]
+    if differ:
+        shown = ", ".join(f"--{name}={saved.get(name)} (now {current[name]})" for name in differ)
+        raise ValueError(f"--resume=true needs the interrupted run's settings: it had {shown}.")
+
+
+def read_measured(log: Path) -> list[Measured]:
+    """The measures an earlier (interrupted) run wrote to `measured.jsonl`."""
+    if not log.is_file():
+        return []
+    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    return [(row["task"], row["model"], row["seed"], row["measured"]) for row in rows]
 
 
 def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
@@ -156,17 +198,41 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     return sorted(jobs, key=lambda job: (job.seeds[0], job.model == "pca"))
 
 
+def is_recorded(root: Path, episodes: int) -> bool:
+    """Whether `root` holds a complete recording of `episodes` episodes (e.g. from the run being resumed)."""
+    try:
+        check_dataset_root("local/dataset", root)
+    except (OSError, ValueError):
+        return False
+    return json.loads((root / "meta" / "info.json").read_text()).get("total_episodes") == episodes
+
+
 def reproduce(cfg: ReproduceConfig) -> dict:
     """Run the whole study and write its outputs; return the results dictionary."""
     output_dir = prepare_output_dir(cfg)
     timings = {}
     load_start = os.getloadavg()
     start = time.perf_counter()
-    record_tasks(cfg.tasks, output_dir, cfg.num_pairs, cfg.workers)
+    missing = [
+        task
+        for task in cfg.tasks
+        if not is_recorded(dataset_root(output_dir, task), episodes_for(task, cfg.num_pairs))
+    ]
+    for task in missing:  # an interrupted recording is recorded again
+        shutil.rmtree(dataset_root(output_dir, task), ignore_errors=True)
+    record_tasks(missing, output_dir, cfg.num_pairs, cfg.workers)
     timings["record_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    runs = run_jobs(make_jobs(cfg, output_dir), cfg.workers, output_dir / "measured.jsonl")
+    log = output_dir / "measured.jsonl"
+    earlier = read_measured(log) if cfg.resume else []
+    measured = {(task, model, seed) for task, model, seed, _ in earlier}
+    jobs = [
+        job
+        for job in make_jobs(cfg, output_dir)
+        if not all((job.task, job.model, seed) in measured for seed in job.seeds)
+    ]
+    runs = earlier + run_jobs(jobs, cfg.workers, log)
     timings["train_evaluate_s"] = time.perf_counter() - start
     results = aggregate(runs)
     results = {task: {m: results[task][m] for m in cfg.models} for task in cfg.tasks}
@@ -191,7 +257,15 @@ def reproduce(cfg: ReproduceConfig) -> dict:
     )
     (output_dir / "results.md").write_text(results_markdown(results, header))
     (output_dir / "run.json").write_text(
-        json.dumps({"config": dataclasses.asdict(cfg), "timings_s": timings, "load_average": load}, indent=2)
+        json.dumps(
+            {
+                "config": dataclasses.asdict(cfg),
+                "timings_s": timings,
+                "load_average": load,
+                "resumed_models": len(earlier),
+            },
+            indent=2,
+        )
     )
     print(results_markdown(results, header))
     return results
