@@ -5,7 +5,7 @@ import pytest
 import torch
 from lerobot.utils.constants import OBS_STATE
 
-from lerobot_latent.evaluation.decoder import EnsembleDecoder, LatentDecoder
+from lerobot_latent.evaluation.decoder import EnsembleDecoder, FoldedDecoder, LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, controllability, ensemble_controllability
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
@@ -75,6 +75,23 @@ def test_ensemble_controllability_equals_each_model_searched_alone(sine_dataset)
     batched = EnsembleDecoder(decoders)(latent, state)
     for e, decoder in enumerate(decoders):
         torch.testing.assert_close(batched[e], decoder(latent[e], state[e]), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("model", ["pca", "ae", "vae", "cae", "cvae"])
+def test_folded_decoder_is_the_decoder(sine_dataset, model):
+    task = TASKS["planar_sine"]
+    env = task.env_config().make_env().unwrapped
+    result = train_latent_policy(LatentActionConfig(model=model), sine_dataset, STEPS, BATCH, seed=0)
+    result.policy.model.latent_rotation.fill_(-1.0)  # as an alignment may flip an axis
+    decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
+    states = load_columns(sine_dataset, [OBS_STATE])[OBS_STATE][:50]
+    sticks = torch.linspace(-1.5, 1.5, 50)[:, None]  # beyond ±1 too: clipped alike
+    unclipped = decoder(sticks, states)
+    decoder.low.copy_(unclipped.quantile(0.2, dim=0))  # tighter limits, so that clipping is exercised
+    decoder.high.copy_(unclipped.quantile(0.8, dim=0))
+    expected = decoder(sticks, states)
+    torch.testing.assert_close(FoldedDecoder(decoder)(sticks, states), expected, rtol=1e-4, atol=1e-6)
+    assert (expected == decoder.high).any() and (expected < decoder.high).any()
 
 
 def test_ensemble_needs_a_seed(sine_dataset):

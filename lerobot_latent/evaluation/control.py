@@ -55,7 +55,8 @@ def shoot(
     """
     horizons = torch.as_tensor(horizons)
     k_max = int(horizons.max())
-    active = (torch.arange(k_max) < horizons[..., None]).float()[..., None]
+    # dt where the pair still acts, else 0 (the robot holds still), per step.
+    step_dt = (torch.arange(k_max) < horizons[..., None]).float()[..., None] * dt
     if init is None:
         generator = torch.Generator().manual_seed(seed)
         init = 0.1 * torch.randn(*starts.shape[:-1], k_max, decoder.latent_dim, generator=generator)
@@ -66,7 +67,7 @@ def shoot(
         latents = decoder.latent_range * torch.tanh(u)
         q = starts
         for k in range(k_max):
-            q = q + active[..., k, :] * decoder(latents[..., k, :], q) * dt
+            q = q + decoder(latents[..., k, :], q) * step_dt[..., k, :]
         errors = error(q, goals)
         best = torch.minimum(best, errors.detach())
         optimizer.zero_grad()

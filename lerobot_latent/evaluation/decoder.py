@@ -80,6 +80,54 @@ class LatentDecoder(nn.Module):
         return torch.minimum(torch.maximum(action, self.low), self.high)
 
 
+class FoldedDecoder(nn.Module):
+    """A `LatentDecoder` with its input and output maps folded into the first and last linear layers: the
+    same function (up to floating-point rounding) in about half the tensor operations, for searches
+    that call the decoder thousands of times (`control.shoot`).
+
+    The stick → latent map (rotation, calibration) and the state normalization are affine, and so is the
+    action unnormalization; only the stick's clipping to `±latent_range` and the action limits remain.
+
+    Args:
+        decoder: The decoder to fold (not modified).
+    """
+
+    def __init__(self, decoder: LatentDecoder):
+        super().__init__()
+        model = decoder.model
+        self.latent_dim = decoder.latent_dim
+        self.latent_range = decoder.latent_range
+        self.conditional = model.config.is_conditional
+        self.layers = copy.deepcopy(model.decoder)
+        linears = [m for m in self.layers.modules() if isinstance(m, nn.Linear)]
+        with torch.no_grad():
+            # Row form: the model's input is x @ T + c for x = [stick, state] (or the stick alone).
+            latent_map = model.latent_rotation.T.double() * model.latent_scale.double()[None, :]
+            if self.conditional:
+                transform = torch.block_diag(latent_map, torch.diag(decoder.state_scale.double()))
+                shift = torch.cat([torch.zeros(self.latent_dim), decoder.state_offset]).double()
+            else:
+                transform, shift = latent_map, torch.zeros(self.latent_dim, dtype=torch.float64)
+            first, last = linears[0], linears[-1]
+            weight, bias = first.weight.double(), first.bias.double()
+            first.weight.copy_(weight @ transform.T)
+            first.bias.copy_(weight @ shift + bias)
+            scale, offset = decoder.action_scale.double(), decoder.action_offset.double()
+            weight, bias = last.weight.double(), last.bias.double()
+            last.weight.copy_(weight * scale[:, None])
+            last.bias.copy_(bias * scale + offset)
+        for parameter in self.layers.parameters():
+            parameter.requires_grad_(False)
+        self.register_buffer("low", decoder.low.clone())
+        self.register_buffer("high", decoder.high.clone())
+
+    def forward(self, latent: Tensor, state: Tensor) -> Tensor:
+        """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`."""
+        latent = latent.clamp(-self.latent_range, self.latent_range)
+        action = self.layers(torch.cat([latent, state], dim=-1) if self.conditional else latent)
+        return torch.clamp(action, self.low, self.high)
+
+
 class EnsembleDecoder(nn.Module):
     """Several `LatentDecoder`s of the same architecture evaluated as one batched function: stick inputs
     `(E, B, d)` at states `(E, B, n)` give member `e`'s joint velocities in row `e`, `(E, B, a)`.
@@ -88,10 +136,10 @@ class EnsembleDecoder(nn.Module):
         decoders: The members (e.g. the seeds of one model type, each with its own processors).
     """
 
-    def __init__(self, decoders: list[LatentDecoder]):
+    def __init__(self, decoders: list[LatentDecoder] | list[FoldedDecoder]):
         super().__init__()
         if not decoders:
-            raise ValueError("EnsembleDecoder needs at least one LatentDecoder.")
+            raise ValueError("EnsembleDecoder needs at least one decoder.")
         self.latent_dim = decoders[0].latent_dim
         self.latent_range = decoders[0].latent_range
         if any((d.latent_dim, d.latent_range) != (self.latent_dim, self.latent_range) for d in decoders):

@@ -11,7 +11,13 @@ from torch import Tensor, nn
 
 from lerobot_latent.evaluation import metrics
 from lerobot_latent.evaluation.control import sample_pairs, shoot
-from lerobot_latent.evaluation.decoder import EnsembleDecoder, LatentDecoder, end_effector, rollout
+from lerobot_latent.evaluation.decoder import (
+    EnsembleDecoder,
+    FoldedDecoder,
+    LatentDecoder,
+    end_effector,
+    rollout,
+)
 from lerobot_latent.evaluation.joystick import proportionality
 from lerobot_latent.evaluation.tasks import EvalTask
 from lerobot_latent.tasks.planar import kinematics
@@ -78,7 +84,8 @@ def ensemble_controllability(
     """`controllability` of each decoder on its own test set, searched for all of them at once.
 
     Each member gets the pairs and the initial latents it gets alone (the same random draws), so its
-    result is that of `controllability` up to floating-point rounding of the batched decoder.
+    result is that of `controllability` up to floating-point rounding of the batched decoder. The search
+    runs through `FoldedDecoder`s: the same functions in half the tensor operations.
     """
     starts, goals, horizons, inits = [], [], [], []
     for states, episodes in zip(test_states, test_episodes, strict=True):
@@ -97,8 +104,9 @@ def ensemble_controllability(
     def batched(values: list[Tensor]) -> Tensor:
         return values[0] if single else torch.stack(values)
 
+    folded = [FoldedDecoder(decoder) for decoder in decoders]
     errors = shoot(
-        decoders[0] if single else EnsembleDecoder(decoders),
+        folded[0] if single else EnsembleDecoder(folded),
         batched(starts),
         batched(goals),
         horizons=batched(horizons),
