@@ -69,14 +69,14 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
             assert reach["mean"] >= results[task]["pca"]["reach_final_dist"]["mean"] - 1e-12
 
 
-def test_jobs_group_seeds_and_put_every_model_of_the_first_group_first(tmp_path):
+def test_jobs_group_seeds_and_put_every_model_of_the_first_group_first_pca_leading(tmp_path):
     from lerobot_latent.evaluation.reproduce import make_jobs
 
     jobs = make_jobs(ReproduceConfig(seeds=7, seeds_per_job=5), tmp_path)
     assert len(jobs) == 2 * len(TASKS) * len(MODELS)
     assert [job.seeds for job in jobs[:20]] == [(0, 1, 2, 3, 4)] * 20
     assert all(job.seeds == (5, 6) for job in jobs[20:])
-    assert [job.model == "pca" for job in jobs[:20]] == [False] * 16 + [True] * 4
+    assert [job.model == "pca" for job in jobs[:20]] == [True] * 4 + [False] * 16
     assert sum(job.save_dir is not None for job in jobs) == len(TASKS) * len(MODELS)
 
 

@@ -171,8 +171,8 @@ def read_measured(log: Path) -> list[Measured]:
 
 def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
-    before the second (so a partial run has every model), the neural models of a group first so the cheap
-    PCA fits fill the gaps."""
+    before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
+    PCA-relative results for the models it finished."""
     train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
@@ -195,7 +195,7 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
         for task in cfg.tasks
         for model in cfg.models
     ]
-    return sorted(jobs, key=lambda job: (job.seeds[0], job.model == "pca"))
+    return sorted(jobs, key=lambda job: (job.seeds[0], job.model != "pca"))
 
 
 def is_recorded(root: Path, episodes: int) -> bool:
