@@ -1,14 +1,17 @@
-"""Wall and CPU time of one `lerobot-latent-reproduce` job, seeds trained one by one (the old path) against
-the same seeds trained as one batched ensemble (the new path), in the same run and process.
+"""Wall and CPU time of one `lerobot-latent-reproduce` job the old way (seeds trained one by one with
+`train_latent_policy`, each controllability search alone through its `LatentDecoder`) against the new way
+(the seeds trained as one batched ensemble, their searches as one batch through `FoldedDecoder`s), in the
+same run and process.
 
 The job is the reproduction's own (`pipeline.run_job`): train every seed, then run every measure on its
 held-out test episodes, with the full run's settings (2,500 steps at batch 512, 1,000 control pairs) on
-a freshly recorded dataset of `--num_pairs` pairs. One torch thread, as in the reproduction's workers.
+a freshly recorded dataset of `--num_pairs` pairs. The full run's jobs hold 5 seeds (`--seeds_per_job`).
+One torch thread, as in the reproduction's workers.
 The machine's load average is printed at the start and at the end: on a shared machine, compare the two
 paths of one run, not runs.
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_reproduce.py --task=planar_reach \
-        --model=cvae --seeds=2
+        --model=cvae --seeds=5
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="planar_sine", choices=list(TASKS))
     parser.add_argument("--model", default="cvae", choices=[m for m in MODELS if m != "pca"])
-    parser.add_argument("--seeds", type=int, default=2, help="seeds of the job")
+    parser.add_argument("--seeds", type=int, default=5, help="seeds of the job")
     parser.add_argument("--num_pairs", type=int, default=10_000, help="pairs recorded for the dataset")
     parser.add_argument("--steps", type=int, default=2500, help="training steps")
     args = parser.parse_args()
@@ -62,7 +65,7 @@ def main() -> None:
             train=TrainSettings(steps=args.steps),
             evaluation=EvalSettings(),
         )
-        one_by_one = dataclasses.replace(base, ensemble=False)
+        one_by_one = dataclasses.replace(base, ensemble=False, evaluation=EvalSettings(control_folded=False))
         old_wall, old_cpu, old = timed(one_by_one)
         new_wall, new_cpu, new = timed(base)
     print(f"{args.task} {args.model}, {args.seeds} seeds, {args.steps} steps:")

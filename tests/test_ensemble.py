@@ -70,6 +70,9 @@ def test_ensemble_controllability_equals_each_model_searched_alone(sine_dataset)
     )
     assert alone[0] != alone[1]
     np.testing.assert_allclose(together, alone, rtol=1e-4)
+    unfolded = EvalSettings(control_pairs=30, control_iterations=5, control_folded=False)
+    direct = controllability(task, env, decoders[0], states[tests[0]], episodes[tests[0].numpy()], unfolded)
+    assert direct == pytest.approx(alone[0], rel=1e-3)
     # The batched decoder gives each member its own actions.
     latent, state = torch.full((2, 4, 1), 0.5), states[tests[0][:4]].expand(2, -1, -1)
     batched = EnsembleDecoder(decoders)(latent, state)

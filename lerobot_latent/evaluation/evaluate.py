@@ -34,6 +34,8 @@ class EvalSettings:
         control_max_gap: Most demonstration steps between start and goal; a pair may act for twice its gap.
         control_iterations: Adam iterations of the latent search.
         control_lr: Adam learning rate of the latent search.
+        control_folded: Search through `FoldedDecoder`s (False: through the `LatentDecoder`s themselves,
+            the same search up to floating-point rounding, slower; for benchmarks).
         consistency_states: States along the task at which the latent grid is applied.
         consistency_grid: Latent values in `[-1, 1]` applied at each state.
         disentanglement_states: States at which the latent axes' end-effector motions are compared.
@@ -46,6 +48,7 @@ class EvalSettings:
     control_max_gap: int = 20
     control_iterations: int = 100
     control_lr: float = 0.3
+    control_folded: bool = True
     consistency_states: int = 25
     consistency_grid: int = 21
     disentanglement_states: int = 25
@@ -85,7 +88,8 @@ def ensemble_controllability(
 
     Each member gets the pairs and the initial latents it gets alone (the same random draws), so its
     result is that of `controllability` up to floating-point rounding of the batched decoder. The search
-    runs through `FoldedDecoder`s: the same functions in half the tensor operations.
+    runs through `FoldedDecoder`s (unless `s.control_folded` is off): the same functions in half the
+    tensor operations.
     """
     starts, goals, horizons, inits = [], [], [], []
     for states, episodes in zip(test_states, test_episodes, strict=True):
@@ -104,7 +108,7 @@ def ensemble_controllability(
     def batched(values: list[Tensor]) -> Tensor:
         return values[0] if single else torch.stack(values)
 
-    folded = [FoldedDecoder(decoder) for decoder in decoders]
+    folded = [FoldedDecoder(decoder) for decoder in decoders] if s.control_folded else decoders
     errors = shoot(
         folded[0] if single else EnsembleDecoder(folded),
         batched(starts),
