@@ -26,7 +26,15 @@ EXPECTED = {
     "planar_sine": {"recon_rel_pca", "control_rel_pca", "r2", *JOYSTICK, *PROPORTIONAL},
     "planar_rotate": {"recon_rel_pca", "control_rel_pca", "r2", *JOYSTICK, *PROPORTIONAL},
     "planar_circle": {"recon_rel_pca", "control_rel_pca", "latent_angle_deg", *JOYSTICK},
-    "planar_reach": {"recon_rel_pca", "control_rel_pca", "reach_final_dist", "reach_path_length", *JOYSTICK},
+    "planar_reach": {
+        "recon_rel_pca",
+        "control_rel_pca",
+        "reach_final_dist",
+        "reach_path_length",
+        "reach_full_final_dist",
+        "reach_full_path_length",
+        *JOYSTICK,
+    },
 }
 
 
@@ -43,6 +51,7 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
         "--steps=200",
         "--control_pairs=20",
         "--control_iterations=10",
+        "--seeds_per_job=1",
     ]
     subprocess.run(command, check=True, capture_output=True, timeout=300)
     results = json.loads((output_dir / "results.json").read_text())
@@ -59,7 +68,26 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
     table = (output_dir / "results.md").read_text()
     assert "(0.0374 ± 0.004)" in table  # the paper's Sine cVAE accuracy, next to ours
     run = json.loads((output_dir / "run.json").read_text())
-    assert run["config"]["seeds"] == 2 and run["timings_s"]["total_s"] > 0
+    assert run["config"]["seeds"] == 2 and run["timings_s"]["total_s"] > 0 and run["timings_s"]["cpu_s"] > 0
+    lines = [json.loads(line) for line in (output_dir / "measured.jsonl").read_text().splitlines()]
+    assert sorted((r["task"], r["model"], r["seed"]) for r in lines) == sorted(
+        (t, m, s) for t in TASKS for m in MODELS for s in range(2)
+    )
+    for task in TASKS:
+        reach = results[task]["pca"].get("reach_full_final_dist")
+        if reach is not None:  # ±1 is in the paper's grid: the variant is never closer
+            assert reach["mean"] >= results[task]["pca"]["reach_final_dist"]["mean"] - 1e-12
+
+
+def test_jobs_group_seeds_and_put_every_model_of_the_first_group_first_pca_leading(tmp_path):
+    from lerobot_latent.evaluation.reproduce import make_jobs
+
+    jobs = make_jobs(ReproduceConfig(seeds=7, seeds_per_job=5), tmp_path)
+    assert len(jobs) == 2 * len(TASKS) * len(MODELS)
+    assert [job.seeds for job in jobs[:20]] == [(0, 1, 2, 3, 4)] * 20
+    assert all(job.seeds == (5, 6) for job in jobs[20:])
+    assert [job.model == "pca" for job in jobs[:20]] == [True] * 4 + [False] * 16
+    assert sum(job.save_dir is not None for job in jobs) == len(TASKS) * len(MODELS)
 
 
 def test_quick_preset_and_bad_input():
@@ -70,6 +98,8 @@ def test_quick_preset_and_bad_input():
         ReproduceConfig(models=["cvae"])
     with pytest.raises(ValueError, match="unknown task"):
         ReproduceConfig(tasks=["planar_square"])
+    with pytest.raises(ValueError, match="--seeds_per_job"):
+        ReproduceConfig(seeds_per_job=0)
 
 
 def test_refuses_a_non_empty_output_dir(tmp_path):
@@ -78,3 +108,32 @@ def test_refuses_a_non_empty_output_dir(tmp_path):
 
     with pytest.raises(FileExistsError, match="--overwrite=true"):
         prepare_output_dir(ReproduceConfig(output_dir=str(tmp_path)))
+
+
+def test_resume_runs_only_the_missing_jobs_and_gives_the_same_results(tmp_path):
+    from lerobot_latent.evaluation.reproduce import reproduce
+
+    settings = dict(
+        output_dir=str(tmp_path / "run"),
+        tasks=["planar_sine"],
+        models=["pca", "cae"],
+        seeds=2,
+        seeds_per_job=1,
+        num_pairs=600,
+        steps=50,
+        control_pairs=10,
+        control_iterations=3,
+        workers=1,
+    )
+    first = reproduce(ReproduceConfig(**settings))
+    log = tmp_path / "run" / "measured.jsonl"
+    lines = log.read_text().splitlines()
+    kept = [line for line in lines if json.loads(line)["model"] == "pca" or json.loads(line)["seed"] == 0]
+    log.write_text("\n".join(kept) + "\n")  # as if interrupted before the cAE of seed 1
+    with pytest.raises(ValueError, match="--steps=50 \\(now 60\\)"):
+        reproduce(ReproduceConfig(**{**settings, "steps": 60, "resume": True}))
+    resumed = reproduce(ReproduceConfig(**{**settings, "workers": 2, "resume": True}))
+    assert resumed == first
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["resumed_models"] == len(kept) == 3
+    assert len(log.read_text().splitlines()) == 4

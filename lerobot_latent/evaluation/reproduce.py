@@ -7,12 +7,15 @@ Example:
 Records every task once, trains each model type with `--seeds` seeds on it (in `--workers` processes),
 evaluates accuracy, controllability, consistency, disentanglement and reach, and writes `results.json`
 (`task → model → metric → {mean, std, n}`), `results.md` (measured next to the paper's values), `run.json`
-(settings and timings) and one PNG figure per task. Seed 0 of every model is kept under `models/`.
+(settings and timings) and one PNG figure per task; `measured.jsonl` collects every model's measures as
+its job finishes. Seed 0 of every model is kept under `models/`.
 """
 
 import dataclasses
 import json
 import logging
+import os
+import resource
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -26,15 +29,18 @@ from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
     Job,
+    Measured,
     TrainSettings,
     aggregate,
     dataset_root,
+    episodes_for,
     record_tasks,
     run_jobs,
 )
 from lerobot_latent.evaluation.report import results_markdown
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+from lerobot_latent.training.data import check_dataset_root
 
 #: What `--quick` changes (only where the flag is still at its default).
 QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 1000, "control_pairs": 200}
@@ -60,9 +66,14 @@ class ReproduceConfig:
         control_iterations: Adam iterations of the controllability search.
         control_lr: Adam learning rate of the controllability search.
         workers: Parallel processes (one torch thread each).
+        seeds_per_job: Seeds of one (task, model) trained together as one batched ensemble in one process
+            (the results per seed are the same in distribution as training them one by one; more seeds per
+            job train faster, fewer balance the workers better).
         quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
         overwrite: Delete an existing `output_dir` first.
+        resume: Continue an interrupted run in `output_dir` with the same settings: keep its recorded
+            datasets and the models already measured (`measured.jsonl`), run the remaining jobs.
     """
 
     output_dir: str = "outputs/reproduce"
@@ -79,8 +90,10 @@ class ReproduceConfig:
     control_iterations: int = 100
     control_lr: float = 0.3
     workers: int = 2
+    seeds_per_job: int = 5
     quick: bool = False
     overwrite: bool = False
+    resume: bool = False
 
     def __post_init__(self) -> None:
         if self.quick:
@@ -96,56 +109,131 @@ class ReproduceConfig:
             raise ValueError(f"--models has unknown model(s) {bad}; choose from {list(MODELS)}.")
         if "pca" not in self.models:
             raise ValueError("--models must include 'pca': accuracy and controllability are relative to it.")
-        for name in ("seeds", "num_pairs", "steps", "batch_size", "control_pairs", "workers"):
+        if self.resume and self.overwrite:
+            raise ValueError("--resume=true keeps output_dir, --overwrite=true deletes it: pass one of them.")
+        for name in (
+            "seeds",
+            "num_pairs",
+            "steps",
+            "batch_size",
+            "control_pairs",
+            "workers",
+            "seeds_per_job",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
 
 
+#: Settings that do not change the results: a run may be resumed with other values.
+RESUMABLE = ("workers", "overwrite", "resume")
+
+
 def prepare_output_dir(cfg: ReproduceConfig) -> Path:
+    """A new or emptied `output_dir`, or with `--resume`, the previous run's if its settings match."""
     output_dir = Path(cfg.output_dir)
     if output_dir.exists() and any(output_dir.iterdir()):
+        if cfg.resume:
+            check_resumable(cfg, output_dir)
+            return output_dir
         if not cfg.overwrite:
             raise FileExistsError(
-                f"--output_dir '{output_dir}' is not empty. Choose a new folder or pass --overwrite=true."
+                f"--output_dir '{output_dir}' is not empty. Choose a new folder, pass --overwrite=true, or "
+                "--resume=true to continue an interrupted run."
             )
         shutil.rmtree(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / "run.json").write_text(json.dumps({"config": dataclasses.asdict(cfg)}, indent=2))
     return output_dir
 
 
+def check_resumable(cfg: ReproduceConfig, output_dir: Path) -> None:
+    """Refuse to resume a run whose `run.json` is missing or whose settings differ from `cfg`."""
+    run_file = output_dir / "run.json"
+    if not run_file.is_file():
+        raise FileNotFoundError(
+            f"--resume=true: '{run_file}' is missing, so '{output_dir}' is not a lerobot-latent-reproduce "
+            "run. Choose its output_dir, or a new folder without --resume."
+        )
+    saved = json.loads(run_file.read_text())["config"]
+    current = dataclasses.asdict(cfg)
+    differ = [name for name in current if name not in RESUMABLE and saved.get(name) != current[name]]
+    if differ:
+        shown = ", ".join(f"--{name}={saved.get(name)} (now {current[name]})" for name in differ)
+        raise ValueError(f"--resume=true needs the interrupted run's settings: it had {shown}.")
+
+
+def read_measured(log: Path) -> list[Measured]:
+    """The measures an earlier (interrupted) run wrote to `measured.jsonl`."""
+    if not log.is_file():
+        return []
+    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    return [(row["task"], row["model"], row["seed"], row["measured"]) for row in rows]
+
+
 def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
-    """Every (task, model, seed); neural models first so the cheap PCA fits fill the gaps at the end."""
+    """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
+    before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
+    PCA-relative results for the models it finished."""
     train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
     )
+    groups = [
+        tuple(range(first, min(first + cfg.seeds_per_job, cfg.seeds)))
+        for first in range(0, cfg.seeds, cfg.seeds_per_job)
+    ]
     jobs = [
         Job(
             task=task,
             model=model,
-            seed=seed,
+            seeds=seeds,
             dataset_root=str(dataset_root(output_dir, task)),
             train=train,
             evaluation=evaluation,
-            save_dir=str(output_dir / "models" / task / model) if seed == 0 else None,
+            save_dir=str(output_dir / "models" / task / model) if 0 in seeds else None,
         )
+        for seeds in groups
         for task in cfg.tasks
         for model in cfg.models
-        for seed in range(cfg.seeds)
     ]
-    return sorted(jobs, key=lambda job: job.model == "pca")
+    return sorted(jobs, key=lambda job: (job.seeds[0], job.model != "pca"))
+
+
+def is_recorded(root: Path, episodes: int) -> bool:
+    """Whether `root` holds a complete recording of `episodes` episodes (e.g. from the run being resumed)."""
+    try:
+        check_dataset_root("local/dataset", root)
+    except (OSError, ValueError):
+        return False
+    return json.loads((root / "meta" / "info.json").read_text()).get("total_episodes") == episodes
 
 
 def reproduce(cfg: ReproduceConfig) -> dict:
     """Run the whole study and write its outputs; return the results dictionary."""
     output_dir = prepare_output_dir(cfg)
     timings = {}
+    load_start = os.getloadavg()
     start = time.perf_counter()
-    record_tasks(cfg.tasks, output_dir, cfg.num_pairs, cfg.workers)
+    missing = [
+        task
+        for task in cfg.tasks
+        if not is_recorded(dataset_root(output_dir, task), episodes_for(task, cfg.num_pairs))
+    ]
+    for task in missing:  # an interrupted recording is recorded again
+        shutil.rmtree(dataset_root(output_dir, task), ignore_errors=True)
+    record_tasks(missing, output_dir, cfg.num_pairs, cfg.workers)
     timings["record_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    runs = run_jobs(make_jobs(cfg, output_dir), cfg.workers)
+    log = output_dir / "measured.jsonl"
+    earlier = read_measured(log) if cfg.resume else []
+    measured = {(task, model, seed) for task, model, seed, _ in earlier}
+    jobs = [
+        job
+        for job in make_jobs(cfg, output_dir)
+        if not all((job.task, job.model, seed) in measured for seed in job.seeds)
+    ]
+    runs = earlier + run_jobs(jobs, cfg.workers, log)
     timings["train_evaluate_s"] = time.perf_counter() - start
     results = aggregate(runs)
     results = {task: {m: results[task][m] for m in cfg.models} for task in cfg.tasks}
@@ -154,6 +242,10 @@ def reproduce(cfg: ReproduceConfig) -> dict:
     make_figures(output_dir, cfg.tasks)
     timings["figures_s"] = time.perf_counter() - start
     timings["total_s"] = sum(timings.values())
+    # CPU of this process and of its (finished) worker processes; the load average shows what else ran.
+    usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    timings["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in usage)
+    load = {"start": load_start, "end": os.getloadavg()}
 
     (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
@@ -161,11 +253,20 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         f"`lerobot-latent-reproduce --output_dir={cfg.output_dir}"
         + (" --quick=true" if cfg.quick else "")
         + f"`: {cfg.seeds} seeds, {cfg.num_pairs} pairs per task, {cfg.steps} training steps "
-        f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s."
+        f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s wall, "
+        f"{timings['cpu_s']:.0f} s CPU (load average {load['start'][0]:.1f} at the start)."
     )
     (output_dir / "results.md").write_text(results_markdown(results, header))
     (output_dir / "run.json").write_text(
-        json.dumps({"config": dataclasses.asdict(cfg), "timings_s": timings}, indent=2)
+        json.dumps(
+            {
+                "config": dataclasses.asdict(cfg),
+                "timings_s": timings,
+                "load_average": load,
+                "resumed_models": len(earlier),
+            },
+            indent=2,
+        )
     )
     print(results_markdown(results, header))
     return results
