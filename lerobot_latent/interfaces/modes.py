@@ -122,6 +122,24 @@ class ModeSwitcher:
         twist = np.einsum("bca,ba->bc", self.mode_map.matrices[self.mode], np.clip(stick, -1.0, 1.0))
         return np.where(moving[:, None], twist, 0.0)
 
+    def branch(self, rows: int, mode: int | None = None) -> ModeSwitcher:
+        """A new switcher whose state is this one's row 0 repeated `rows` times (a fresh state if there is
+        none yet), optionally in `mode` with no dwell (the mode once a switch to it is over); this
+        switcher is left unchanged. For probing candidate inputs from one episode's state."""
+        branch = ModeSwitcher(self.mode_map, self.dwell_steps)
+        if self.mode.shape[0] > 0:
+            branch.mode = np.repeat(self.mode[:1], rows)
+            branch.dwell = np.repeat(self.dwell[:1], rows)
+            branch.was_pressed = np.repeat(self.was_pressed[:1], rows)
+        else:
+            branch._ensure(rows)
+        if mode is not None:
+            if not 0 <= mode < self.mode_map.n_modes:
+                raise ValueError(f"mode must be in [0, {self.mode_map.n_modes}), got {mode}.")
+            branch.dwell = np.where(branch.mode == mode, branch.dwell, 0)
+            branch.mode = np.full(rows, mode)
+        return branch
+
     def driven(self) -> np.ndarray:
         """Which components each row's current mode drives, shape `(batch, n_components)`."""
         return np.any(self.mode_map.matrices[self.mode] != 0, axis=-1)

@@ -75,7 +75,15 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
 @dataclass
 class ExpertOperatorConfig(RationalOperatorConfig):
     """The control: the same person (same population), who knows the interface's one-step effect
-    exactly (`OperatorView.effect`, which the study must supply) instead of learning it
-    (`--env.operator.type=expert`)."""
+    exactly (`OperatorView.effect`) instead of learning it (`--env.operator.type=expert`).
 
+    The env wrapper computes the effect with its own copy of the interface (`oracle.InterfaceOracle`).
+
+    Attributes:
+        interface: The checkpoint of the interface being driven, the `pretrained_model` folder also given
+            as `--policy.path` (`--env.operator.interface=...`; `lerobot-latent-study` sets it per
+            condition).
+    """
+
+    interface: str | None = None
     expert: ClassVar[bool] = True

@@ -13,6 +13,10 @@ Every step of an `OperatorEnv`:
 3. a press of "done" ends the episode (`terminated=True`); `info["is_success"]` is the task's check at
    that moment (planar tasks: the operator's goal reached within its tolerance).
 
+An operator that reads the interface's exact effect (`--env.operator.type=expert`) gets it from an
+`oracle.InterfaceOracle`: a shadow copy of the interface checkpoint `--env.operator.interface`, fed the
+same observations as the evaluated policy (step 2's observation, after the operator has answered).
+
 `info` also carries, every step, what an analysis needs: `goal` (the episode's hidden goal; for planar
 tasks the one chosen here), `operator_latent`, `operator_buttons`, `operator_target` (the current
 sub-goal), `end_effector` (the point whose path is the trajectory) and `participant`. `episodes` keeps
@@ -29,6 +33,8 @@ same trial seed gives the same goal to every participant and interface) and the 
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import importlib
 import importlib.util
 import logging
@@ -40,6 +46,7 @@ import numpy as np
 
 from lerobot_latent.interfaces.operator_input import BUTTONS, CARRIER, DONE, operator_observation
 from lerobot_latent.operators.base import NoOperatorConfig, Operator, OperatorConfig, OperatorInput
+from lerobot_latent.operators.oracle import InterfaceOracle
 from lerobot_latent.operators.views import task_view
 
 #: The gymnasium id of `make_task_env` (registered by `lerobot_latent.tasks`).
@@ -167,6 +174,12 @@ class OperatorEnv(gym.Wrapper):
         self.axes = axes
         self.num_modes = num_modes
         self.view = task_view(env.unwrapped)
+        #: The expert's oracle (`OperatorView.effect`), for operators that read it.
+        self.oracle = (
+            InterfaceOracle(operator.interface, env.unwrapped, self.view)
+            if getattr(operator, "expert", False)
+            else None
+        )
         self.participant = participant
         self.operator: Operator | None = None
         self.episodes: list[EpisodeRecord] = []
@@ -203,6 +216,8 @@ class OperatorEnv(gym.Wrapper):
             self._operator_rng = np.random.default_rng([self.participant, seed_value])
         self._goal = self.view.reset(self.env.unwrapped, info, self._goal_rng)
         self.operator.reset(self._operator_rng)
+        if self.oracle is not None:
+            self.oracle.reset()
         self.episodes.append(EpisodeRecord(participant=self.participant, seed=seed, goal=self._goal))
         observation, info, done = self._operate(observation, info)
         self._done_pending = done
@@ -219,6 +234,8 @@ class OperatorEnv(gym.Wrapper):
         """The operator watches the new state and answers; the answer goes into the observation."""
         unwrapped = self.env.unwrapped
         view = self.view.observe(unwrapped, observation, info)
+        if self.oracle is not None:
+            view = dataclasses.replace(view, effect=functools.partial(self.oracle.effect, observation))
         command = self._validated(self.operator.act(view))
         end_effector = np.asarray(self.view.end_effector(unwrapped), dtype=np.float32)
         info = {
@@ -239,6 +256,8 @@ class OperatorEnv(gym.Wrapper):
             record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
         record.success.append(info["is_success"])
         observation = {**observation, **operator_observation(command.latent, command.buttons)}
+        if self.oracle is not None:
+            self.oracle.observe(observation)
         return observation, info, bool(command.buttons[DONE] > 0.5)
 
     def _validated(self, command: OperatorInput) -> OperatorInput:

@@ -124,8 +124,9 @@ class RationalOperator(Operator):
             return self.learner.predict(latents, mode)
         if view.effect is None:
             raise ValueError(
-                "the expert operator needs OperatorView.effect (the interface's one-step effect); "
-                "supply it in the view, or use --env.operator.type=rational"
+                "the expert operator needs OperatorView.effect (the interface's one-step effect): run it "
+                "in an OperatorEnv given the interface's checkpoint (--env.operator.interface=...), or use "
+                "--env.operator.type=rational"
             )
         latents = np.atleast_2d(latents)
         effect = np.asarray(view.effect(latents, mode), dtype=float)

@@ -60,6 +60,11 @@ class TaskView(abc.ABC):
     def end_effector(self, env: gym.Env) -> np.ndarray:
         """The point whose path is the trajectory (planar end effector, box center, fork tip, lip)."""
 
+    def position(self, env: gym.Env) -> np.ndarray:
+        """`OperatorView.position` in the env's current state (default: the end effector); the expert's
+        oracle reads it with the arm moved by a candidate action."""
+        return self.end_effector(env)
+
     def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
         """Whether the episode counts as a success now (default: the task's own check)."""
         return bool(info["is_success"])
@@ -83,10 +88,6 @@ class PlanarGoalView(TaskView):
 
     def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
         return bool(np.linalg.norm(view.position - view.target) <= view.tolerance)
-
-    def position(self, env: gym.Env) -> np.ndarray:
-        """The task-space position the person watches (default: the end effector)."""
-        return self.end_effector(env)
 
     def end_effector(self, env: gym.Env) -> np.ndarray:
         return np.asarray(env.end_effectors()[0], dtype=np.float64)
@@ -143,7 +144,7 @@ class FeedView(TaskView):
         return np.asarray(info["goal"], dtype=np.float32)
 
     def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
-        tip = self.end_effector(env)
+        tip = self.position(env)
         target = np.array([self.above[0], self.above[1], np.clip(tip[2], *self.band)])
         return OperatorView(position=tip, target=target, tolerance=self.tolerance)
 
@@ -164,10 +165,8 @@ class PourView(TaskView):
         return np.asarray(info["goal"], dtype=np.float32)
 
     def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
-        task = env.task_env
-        lip = self.end_effector(env)
-        tilt = float(np.arccos(np.clip(task.cup_pose()[1][2, 2], -1.0, 1.0)))
-        position = np.append(lip, TILT_SCALE * tilt)
+        position = self.position(env)
+        lip = position[:3]
         if self.phase == "carry" and np.linalg.norm(lip - self.above) <= POUR_TOLERANCE:
             self.phase = "pour"
         if self.phase == "pour" and 1.0 - info["cup_fraction"] >= self.fraction:
@@ -180,6 +179,11 @@ class PourView(TaskView):
             tolerance=tolerance,
             final=self.phase == "level",
         )
+
+    def position(self, env: gym.Env) -> np.ndarray:
+        """The lip and the cup's tilt (scaled by `TILT_SCALE`)."""
+        tilt = float(np.arccos(np.clip(env.task_env.cup_pose()[1][2, 2], -1.0, 1.0)))
+        return np.append(self.end_effector(env), TILT_SCALE * tilt)
 
     def end_effector(self, env: gym.Env) -> np.ndarray:
         task = env.task_env

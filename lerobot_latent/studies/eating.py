@@ -2,11 +2,13 @@
 
 From scratch and offline: record the Feed demonstrations, train a 2-DoF cVAE with the fast trainer, align
 it with the stick, make the four shared-autonomy checkpoints (No, Low, High and Full Assist), then run
-every condition through LeRobot's `eval_policy_all` with the same simulated participants.
+every condition through LeRobot's `eval_policy_all` with the same simulated participants (the expert
+control, `--operator.type=expert`, is given each condition's checkpoint for its oracle).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,6 +80,14 @@ def feed_env_config(
     return env_cfg
 
 
+def condition_operator(operator: OperatorConfig, checkpoint: Path) -> OperatorConfig:
+    """The operator of one condition: an operator that reads the interface's exact effect (one with an
+    `interface` field, `--operator.type=expert`) is given that condition's checkpoint; others as they are."""
+    if "interface" in {f.name for f in dataclasses.fields(operator)}:
+        return dataclasses.replace(operator, interface=str(checkpoint))
+    return operator
+
+
 def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
     """Record Feed, train the cVAE, align it with the stick; return its checkpoint and the alignment."""
     root = output_dir / "datasets" / "robosuite_feed"
@@ -121,7 +131,9 @@ def run_eating(
     trials = {}
     for condition in tqdm(CONDITIONS, desc="eating study", unit="condition"):
         path, num_modes = checkpoints[condition]
-        env_cfg = feed_env_config(operator, num_modes, settings.latent_dim, settings.time_limit_s)
+        env_cfg = feed_env_config(
+            condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
+        )
         trials[condition] = run_condition(
             env_cfg, path, settings.participants, settings.familiarization, settings.trials, start_seed=seed
         )

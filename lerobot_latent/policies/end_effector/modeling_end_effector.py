@@ -8,6 +8,7 @@ The policy has no learned weights; its state (each episode's mode and dwell) is 
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -91,6 +92,13 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
     def reset(self) -> None:
         """Start new episodes: every row back in mode 0 with no dwell."""
         self.switcher.reset()
+
+    def branch(self, rows: int, mode: int | None = None) -> EndEffectorPolicy:
+        """A copy for probing `rows` candidate inputs from the episode state of row 0 (its mode and dwell,
+        see `ModeSwitcher.branch`; in `mode` if given); this policy's state is left unchanged."""
+        branch = copy.copy(self)
+        branch.switcher = self.switcher.branch(rows, mode)
+        return branch
 
     def read_inputs(self, batch: dict[str, Any]) -> dict[str, np.ndarray]:
         """The stick, the buttons and the joint state of every row, as float64 arrays."""

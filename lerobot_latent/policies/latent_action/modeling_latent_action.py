@@ -192,6 +192,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
     def reset(self) -> None:
         """Stateless: nothing to clear between episodes."""
 
+    def branch(self, rows: int, mode: int | None = None) -> LatentActionPolicy:
+        """Itself: the policy is stateless, so probing candidate inputs cannot change it (one mode: 0)."""
+        if mode not in (None, 0):
+            raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
+        return self
+
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
         return torch.cat([batch[key] for key in self.config.condition_keys], dim=-1)

@@ -32,6 +32,12 @@ class SharedAutonomyPolicy(EndEffectorPolicy):
         super().reset()
         self.belief = np.zeros((0, self.config.num_goals))
 
+    def branch(self, rows: int, mode: int | None = None) -> SharedAutonomyPolicy:
+        """Adds row 0's belief, repeated `rows` times (the uniform prior if there is none yet)."""
+        branch = super().branch(rows, mode)
+        branch.belief = np.repeat(self.belief[:1], rows, axis=0) if len(self.belief) else self.belief.copy()
+        return branch
+
     def read_inputs(self, batch: dict[str, Any]) -> dict[str, np.ndarray]:
         """Adds `goals`, shape `(batch, num_goals, d)`: the goal positions plus the hover offset."""
         inputs = super().read_inputs(batch)
