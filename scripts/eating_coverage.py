@@ -41,23 +41,26 @@ def demonstration_spacing(states: np.ndarray, episodes: np.ndarray) -> np.ndarra
     return distances
 
 
-def trial_coverage(tree: cKDTree, states: np.ndarray, radius: float) -> dict[str, float]:
-    """A trial's distances to the nearest demonstrated state: median, max, share of steps beyond `radius`."""
+def trial_coverage(tree: cKDTree, states: np.ndarray, radius: float, early_steps: int) -> dict:
+    """A trial's distances to the nearest demonstrated state: median, max, share of steps beyond `radius`
+    (over the trial, and over its first `early_steps` steps, which every trial has), and the per-step
+    distances."""
     distances = tree.query(states[:, ARM])[0]
     return {
         "median": float(np.median(distances)),
         "max": float(distances.max()),
         "outside": float(np.mean(distances > radius)),
+        "outside_early": float(np.mean(distances[:early_steps] > radius)),
+        "distances": np.round(distances, 5).tolist(),
     }
 
 
 def summary(rows: list[dict]) -> str:
-    """Mean of each measure over the rows, as `mean (n)`."""
+    """Mean of each measure over the rows, as table cells."""
     if not rows:
-        return "– (0)"
-    return ", ".join(
-        f"{key} {np.mean([row[key] for row in rows]):.3g}" for key in ("median", "max", "outside")
-    )
+        return "–"
+    keys = ("median", "max", "outside", "outside_early")
+    return " | ".join(f"{np.mean([row[key] for row in rows]):.3g}" for key in keys)
 
 
 def main() -> None:
@@ -68,6 +71,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--familiarization", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--early_s", type=float, default=1.5, help="the early window of every trial, s")
     args = parser.parse_args()
     torch.set_num_threads(1)
     root, cvae = args.study_dir / "datasets" / "robosuite_feed", args.study_dir / "models" / "cvae"
@@ -89,8 +93,14 @@ def main() -> None:
 
     env_cfg = feed_env_config(operator, num_modes=1, axes=2)
     trials = run_condition(env_cfg, cvae, args.participants, args.familiarization, args.trials, args.seed)
+    early_steps = max(1, round(args.early_s * env_cfg.fps))
     rows = [
-        {"participant": t.participant, "success": t.success, **trial_coverage(tree, t.robot_states, radius)}
+        {
+            "participant": t.participant,
+            "success": t.success,
+            "completion_time_s": t.completion_time_s,
+            **trial_coverage(tree, t.robot_states, radius, early_steps),
+        }
         for t in trials
     ]
     result = {
@@ -104,8 +114,11 @@ def main() -> None:
         f"operator {args.operator}: {result['successes']}/{len(rows)} successes; demonstration spacing "
         f"median {np.median(spacing):.3g} rad, p95 {radius:.3g} rad (the covered radius)"
     )
-    print("| trials | n | nearest demonstrated state (rad): median, max; share of steps beyond p95 |")
-    print("|---|---|---|")
+    print(
+        "| trials | n | nearest demonstrated state (rad): median | max | share of steps beyond p95 | "
+        f"the same in the first {args.early_s:g} s |"
+    )
+    print("|---|---|---|---|---|---|")
     for label, outcome in (("successful", True), ("failed", False)):
         chosen = [row for row in rows if row["success"] == outcome]
         print(f"| {label} | {len(chosen)} | {summary(chosen)} |")
