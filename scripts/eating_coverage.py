@@ -10,6 +10,8 @@ distance to the nearest state of *another* demonstration (its 95th percentile is
     python scripts/eating_coverage.py --study_dir=DIR --operator=rational [--participants=10 --trials=5]
 
 Prints a table (failed against successful trials) and writes `coverage_<operator>.json` in the study dir.
+`--trials_json=FILE` measures the cVAE trials that `scripts/eating_conditions.py --condition=cvae` saved
+instead of running them again.
 """
 
 import argparse
@@ -25,7 +27,7 @@ from scipy.spatial import cKDTree
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.eating import condition_operator, feed_env_config
-from lerobot_latent.studies.rollouts import run_condition
+from lerobot_latent.studies.rollouts import Trial, run_condition
 from lerobot_latent.training.data import load_columns
 
 #: The arm joints of the Feed state (the gripper opening is constant while the fork is held).
@@ -71,6 +73,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--familiarization", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--trials_json", type=Path, help="measure these cVAE trials instead of running them")
     parser.add_argument("--early_s", type=float, default=1.5, help="the early window of every trial, s")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -92,7 +95,14 @@ def main() -> None:
     tree = cKDTree(states)
 
     env_cfg = feed_env_config(operator, num_modes=1, axes=2)
-    trials = run_condition(env_cfg, cvae, args.participants, args.familiarization, args.trials, args.seed)
+    if args.trials_json is None:
+        trials = run_condition(env_cfg, cvae, args.participants, args.familiarization, args.trials, args.seed)
+    else:  # the cVAE trials `scripts/eating_conditions.py --condition=cvae` ran
+        rows = json.loads(args.trials_json.read_text())
+        trials = [
+            Trial(**{**r, "path": np.asarray(r["path"]), "robot_states": np.asarray(r["robot_states"])})
+            for r in rows
+        ]
     early_steps = max(1, round(args.early_s * env_cfg.fps))
     rows = [
         {
