@@ -9,6 +9,7 @@ by `reset()`.
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,13 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         """Start new episodes: every row back in mode 0 with no dwell and no gripper press."""
         self.switcher.reset()
         self._gripper_state = None
+
+    def branch(self, rows: int, mode: int | None = None) -> EndEffectorPolicy:
+        """A copy for probing `rows` candidate inputs from the episode state of row 0 (its mode and dwell,
+        see `ModeSwitcher.branch`; in `mode` if given); this policy's state is left unchanged."""
+        branch = copy.copy(self)
+        branch.switcher = self.switcher.branch(rows, mode)
+        return branch
 
     def read_inputs(self, batch: dict[str, Any]) -> dict[str, np.ndarray]:
         """The stick, the buttons and the joint state of every row, as float64 arrays."""

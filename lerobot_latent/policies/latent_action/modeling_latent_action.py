@@ -214,6 +214,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             self._gripper_state = latch_gripper(buttons[:, GRIPPER], self._gripper_state)
         return self._gripper_state
 
+    def branch(self, rows: int, mode: int | None = None) -> LatentActionPolicy:
+        """Itself: the policy is stateless, so probing candidate inputs cannot change it (one mode: 0)."""
+        if mode not in (None, 0):
+            raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
+        return self
+
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
         return torch.cat([batch[key] for key in self.config.condition_keys], dim=-1)
