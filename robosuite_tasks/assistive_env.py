@@ -85,6 +85,8 @@ class AssistiveEnv(ManipulationEnv):
     goal_names: tuple[str, ...] = ()
     #: Unit of each entry of `goal` ("1" for an index or a fraction).
     goal_units: tuple[str, ...] = ()
+    #: Seed of the current episode's reset (set by the gym env before `reset()`; `None`: unseeded).
+    episode_seed: int | None = None
 
     def __init__(
         self,

@@ -38,7 +38,11 @@ class Grasp(AssistiveEnv):
         task_variant: The object: "bottle", "drill" or "spray".
         object_center: Nominal (x, y) of the object on the table, m.
         position_jitter: Half-width of the uniform per-episode shift of the object, m.
-        style_range: Range of the uniformly drawn hidden style.
+        style_range: Range of the hidden style.
+        style_levels: 0: the style is drawn uniformly from `style_range`. n > 0: it is one of n evenly
+            spaced styles spanning `style_range` (both ends included), the `(seed mod n)`-th for an episode
+            reset with a seed (`episode_seed`), so that n consecutive seeds intend every level once (the
+            grasp-style study's evenly spaced intended styles); unseeded resets draw a level from `rng`.
         lift_height: Lift of the object needed for success, m.
         hold_time: Time the lifted grasp must last, s.
         style_tolerance: Largest accepted |achieved - commanded| style.
@@ -62,6 +66,7 @@ class Grasp(AssistiveEnv):
         object_center: tuple[float, float] = (0.06, 0.0),
         position_jitter: float = 0.02,
         style_range: tuple[float, float] = (-1.0, 1.0),
+        style_levels: int = 0,
         lift_height: float = 0.10,
         hold_time: float = 1.0,
         style_tolerance: float = 0.2,
@@ -74,11 +79,16 @@ class Grasp(AssistiveEnv):
             )
         if not -1.0 <= style_range[0] <= style_range[1] <= 1.0:
             raise ValueError(f"style_range must satisfy -1 <= low <= high <= 1, got {style_range}.")
+        if style_levels < 0:
+            raise ValueError(
+                f"style_levels must be 0 (uniform styles) or a number of levels, got {style_levels}."
+            )
         self.task_variant = task_variant
         self.design = DESIGNS[task_variant]
         self.object_center = np.array(object_center, dtype=np.float64)
         self.position_jitter = position_jitter
         self.style_range = style_range
+        self.style_levels = style_levels
         self.lift_height = lift_height
         self.hold_time = hold_time
         self.style_tolerance = style_tolerance
@@ -138,7 +148,12 @@ class Grasp(AssistiveEnv):
         position = [*xy, self.table_height]
         self.sim.data.set_joint_qpos(self.object.joints[0], np.array([*position, 1.0, 0.0, 0.0, 0.0]))
         self.start_height = self.table_height
-        self.style = float(self.rng.uniform(*self.style_range))
+        if self.style_levels == 0:
+            self.style = float(self.rng.uniform(*self.style_range))
+        else:
+            seed = self.episode_seed
+            level = int(self.rng.integers(self.style_levels)) if seed is None else seed % self.style_levels
+            self.style = float(np.linspace(*self.style_range, self.style_levels)[level])
         self.steps_held = 0
 
     # --- state ------------------------------------------------------------------------------------

@@ -116,6 +116,7 @@ class AssistiveTaskEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self.task_env.rng = np.random.default_rng(seed)
+        self.task_env.episode_seed = seed
         self._steps = 0
         observation = self._observation(self.task_env.reset())
         return observation, self._info()

@@ -42,6 +42,8 @@ from lerobot_latent.interfaces.operator_input import BUTTONS, CARRIER, DONE, ope
 from lerobot_latent.operators.base import NoOperatorConfig, Operator, OperatorConfig, OperatorInput
 from lerobot_latent.operators.views import task_view
 
+#: Types of the task's `info` entries an `EpisodeRecord` keeps as its `metrics`.
+SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
 #: The gymnasium id of `make_task_env` (registered by `lerobot_latent.tasks`).
 TASK_ENV_ID = "lerobot_latent/Task-v0"
 #: The operator type of every task config unless `--env.operator.type` says otherwise, and its module.
@@ -114,6 +116,8 @@ class EpisodeRecord:
             `(T + 1, d)`; empty for tasks whose observation has no `agent_pos`.
         success: `info["is_success"]` per observation.
         done_pressed: Whether the episode ended by the done button.
+        metrics: The task's own scalar `info` entries at the latest observation (e.g. Grasp's
+            `achieved_style` and `style_error`, `lift`).
     """
 
     participant: int
@@ -125,6 +129,7 @@ class EpisodeRecord:
     robot_state: list[np.ndarray] = field(default_factory=list)
     success: list[bool] = field(default_factory=list)
     done_pressed: bool = False
+    metrics: dict[str, float] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -220,6 +225,7 @@ class OperatorEnv(gym.Wrapper):
         unwrapped = self.env.unwrapped
         view = self.view.observe(unwrapped, observation, info)
         command = self._validated(self.operator.act(view))
+        metrics = {key: float(value) for key, value in info.items() if isinstance(value, SCALARS)}
         end_effector = np.asarray(self.view.end_effector(unwrapped), dtype=np.float32)
         info = {
             **info,
@@ -238,6 +244,7 @@ class OperatorEnv(gym.Wrapper):
         if "agent_pos" in observation:
             record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
         record.success.append(info["is_success"])
+        record.metrics = metrics
         observation = {**observation, **operator_observation(command.latent, command.buttons)}
         return observation, info, bool(command.buttons[DONE] > 0.5)
 

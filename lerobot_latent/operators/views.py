@@ -11,6 +11,7 @@ reads the episode's goal at `reset`, and turns every observation into an `Operat
 | Reach | a point of the task's goal region (`GoalRegion.sample`) | end effector | the point |
 | Feed | the intended morsel (`info["goal"]`) | fork tip | nearest point of the region above it |
 | Pour | the env's bowl and fraction (`info["goal"]`) | lip (x, y, z) and tilt | carry, pour, level |
+| Grasp | the intended style (`info["goal"]`) | grip point, pitch, opening | pre-grasp, grasp, close, lift |
 
 Planar goals are drawn from the wrapper's goal generator (seeded by `reset(seed=...)`) and never closer to
 the start than three tolerances; planar success is the goal reached within its tolerance. The robosuite
@@ -20,6 +21,19 @@ Pour has three phases. *Carry*: the lip to `POUR_HEIGHT` above the bowl's rim, c
 *Pour*: keep the lip there and tilt towards `POUR_TILT`, until the fraction that has left the cup reaches
 the requested one. *Level*: straighten the cup (the final sub-goal). The tilt enters the view scaled by
 `TILT_SCALE` (m per rad), so that one tolerance (2 cm) is about 0.2 rad of tilt.
+
+Grasp has four sub-goals, the same for every interface, all from the intended style's grasp point and
+hand pitch on the object as it stands now (`Grasp.grasp_target`). *Reach*: the grip point (between the
+finger pads) `GRASP_STANDOFF` back from the grasp point along the style's approach axis, the hand at the
+style's pitch, fingers open. *Approach*: onto the grasp point. *Close*: stay there and want the fingers
+closed (`OperatorView.gripper = +1`), until they hold the object (`info["grasped"]`, for
+`GRASP_SETTLE_S`: a finger brushing it is no grasp yet). *Lift*: the grip point `GRASP_LIFT` above
+where the grasp closed; it becomes the final sub-goal once the person has seen it held up there for
+the task's `hold_time` (the task asks for a lift that lasts). Losing the object (for `GRASP_SETTLE_S`)
+sends the person back to *approach* with the fingers wanted open. The view's position is the grip
+point, the hand's pitch scaled by `TILT_SCALE` and the finger opening scaled by `OPENING_SCALE`, so
+that a latent interface whose stick closes the fingers is seen doing so; while the fingers hold the
+object the person wants no other opening than the one they see.
 """
 
 from __future__ import annotations
@@ -43,6 +57,15 @@ FEED_BAND_MARGIN = 0.2
 #: Pour: lip height above the bowl's rim while pouring (m), pouring tilt (rad), tilt scale (m/rad),
 #: position tolerance (m) and the tilt within which the cup counts as level (rad).
 POUR_HEIGHT, POUR_TILT, TILT_SCALE, POUR_TOLERANCE, LEVEL_TILT = 0.045, 1.6, 0.1, 0.02, 0.15
+#: Grasp: pre-grasp distance back from the grasp point (m, the middle of the demonstrations' 7-10 cm),
+#: lift above the grasp point (m, the demonstrations lift 13-16 cm; the task needs 10), the finger
+#: opening's scale in the view (m per m of opening), and the tolerances of the pre-grasp, grasp and lift
+#: sub-goals (m; the grasp one within the style tolerance's 1.4-2.5 cm of height on every object).
+GRASP_STANDOFF, GRASP_LIFT, OPENING_SCALE = 0.085, 0.13, 0.5
+#: Grasp: the finger opening of the open Panda gripper (m), what the person wants before closing, and
+#: how long the fingers must be seen holding (or have lost) the object before the person believes it, s.
+OPEN_OPENING, GRASP_SETTLE_S = 0.08, 0.25
+GRASP_REACH_TOLERANCE, GRASP_TOLERANCE, GRASP_LIFT_TOLERANCE = 0.02, 0.01, 0.02
 
 
 class TaskView(abc.ABC):
@@ -186,6 +209,64 @@ class PourView(TaskView):
         return task.site_pose(task.lip_site)[0]
 
 
+class GraspView(TaskView):
+    """The grip point, hand pitch and finger opening through the reach, approach, close and lift
+    sub-goals of the intended style (module docstring)."""
+
+    def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
+        task = env.task_env
+        self.style = float(np.asarray(info["goal"]).reshape(-1)[0])
+        self.hold_steps = int(round(task.hold_time * task.control_freq))
+        self.settle_steps = max(1, int(round(GRASP_SETTLE_S * task.control_freq)))
+        self.phase, self.held, self.contact = "reach", 0, 0
+        return np.asarray(info["goal"], dtype=np.float32)
+
+    def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
+        task = env.task_env
+        grip, rotation = task.site_pose(task.grip_site)
+        pitch = float(np.arcsin(np.clip(-rotation[2, 2], -1.0, 1.0)))  # the approach axis below horizontal
+        opening = float(task.gripper_opening())
+        position = np.concatenate([grip, [TILT_SCALE * pitch, OPENING_SCALE * opening]])
+        grasp, style_pitch = task.grasp_target(self.style)
+        approach_axis = np.array([0.0, np.cos(style_pitch), -np.sin(style_pitch)])
+        pose = {"reach": grasp - GRASP_STANDOFF * approach_axis, "approach": grasp, "close": grasp}
+        # Consecutive steps with (positive) or without (negative) both fingers on the object.
+        if bool(info["grasped"]):
+            self.contact = max(self.contact, 0) + 1
+        else:
+            self.contact = min(self.contact, 0) - 1
+
+        def distance(phase: str) -> float:
+            return float(np.linalg.norm(position[:4] - np.append(pose[phase], TILT_SCALE * style_pitch)))
+
+        if self.phase == "reach" and distance("reach") <= GRASP_REACH_TOLERANCE:
+            self.phase = "approach"
+        if self.phase == "approach" and distance("approach") <= GRASP_TOLERANCE:
+            self.phase = "close"
+        if self.phase == "close" and self.contact >= self.settle_steps:
+            self.phase, self.lift_target = "lift", grasp + [0.0, 0.0, GRASP_LIFT]
+        elif self.phase == "lift" and self.contact <= -self.settle_steps:
+            self.phase, self.held = "approach", 0
+        if self.phase == "lift":
+            pose["lift"] = self.lift_target
+            self.held = self.held + 1 if distance("lift") <= GRASP_LIFT_TOLERANCE else 0
+        wanted = {"reach": OPEN_OPENING, "approach": OPEN_OPENING, "close": 0.0}.get(self.phase, opening)
+        tolerance = {"reach": GRASP_REACH_TOLERANCE, "lift": GRASP_LIFT_TOLERANCE}.get(
+            self.phase, GRASP_TOLERANCE
+        )
+        return OperatorView(
+            position=position,
+            target=np.concatenate([pose[self.phase], [TILT_SCALE * style_pitch, OPENING_SCALE * wanted]]),
+            tolerance=tolerance,
+            final=self.phase == "lift" and self.held >= self.hold_steps,
+            gripper=1.0 if self.phase in ("close", "lift") else -1.0,
+        )
+
+    def end_effector(self, env: gym.Env) -> np.ndarray:
+        task = env.task_env
+        return task.site_pose(task.grip_site)[0]
+
+
 #: Planar env classes and robosuite task classes (by name) -> their view.
 VIEWS: dict[str, type[TaskView]] = {
     "PlanarSineEnv": SineView,
@@ -194,6 +275,7 @@ VIEWS: dict[str, type[TaskView]] = {
     "PlanarReachEnv": ReachView,
     "Feed": FeedView,
     "Pour": PourView,
+    "Grasp": GraspView,
 }
 
 

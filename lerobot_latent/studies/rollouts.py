@@ -9,7 +9,7 @@ interface), then `trials` recorded ones; the wrapper's episode records give the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,8 @@ RECORDED_SEED_OFFSET = 100_000
 
 @dataclass(frozen=True)
 class Trial:
-    """The measures of one recorded trial (the paper's dependent measures)."""
+    """The measures of one recorded trial (the paper's dependent measures), and the task's own measures
+    at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`."""
 
     participant: int
     success: bool
@@ -39,6 +40,8 @@ class Trial:
     trajectory_length_m: float
     path: np.ndarray
     robot_states: np.ndarray
+    metrics: dict[str, float] = field(default_factory=dict)
+    goal: tuple[float, ...] = ()
 
 
 def measure(record: EpisodeRecord, dt: float) -> Trial:
@@ -52,6 +55,8 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         trajectory_length_m=record.trajectory_length(),
         path=np.asarray(record.end_effector),
         robot_states=np.asarray(record.robot_state),
+        metrics=dict(record.metrics),
+        goal=tuple(float(g) for g in np.asarray(record.goal).reshape(-1)),
     )
 
 

@@ -3,6 +3,7 @@
 Example:
     lerobot-latent-study --study=eating --output_dir=outputs/study/eating
     lerobot-latent-study --study=eating --output_dir=outputs/study/eating_quick --quick=true
+    lerobot-latent-study --study=grasp --output_dir=outputs/study/grasp
 
 Simulated participants (`--operator.*`, the noisy-rational operator by default) use every condition
 through LeRobot's own rollout (`eval_policy_all`). Writes `results.json` (condition → measure →
@@ -25,10 +26,11 @@ from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
+from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
 from lerobot_latent.studies.rollouts import Trial
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 
-STUDIES = ("eating",)
+STUDIES = ("eating", "grasp")
 #: What `--quick` changes: a CI-sized study.
 QUICK = {"participants": 4, "trials": 2, "familiarization": 1, "demonstrations": 24, "train_steps": 2000}
 #: The eating study's tests: cVAE against High Assist, as in the paper (positive t: cVAE lower).
@@ -40,12 +42,13 @@ class StudyConfig:
     """`lerobot-latent-study` configuration.
 
     Args:
-        study: Which study (`eating`).
+        study: Which study (`eating`, `grasp`).
         output_dir: Folder for datasets, models and results; must be new or empty unless
             `--overwrite=true`.
         operator: The simulated participants (`--operator.type=rational`, with its population ranges,
             e.g. `--operator.beta=[10,10]` for one β).
         eating: Size of the eating study (participants, trials, familiarization, demonstrations, ...).
+        grasp: Size of the grasp-style study (`lerobot_latent.studies.grasp.GraspSettings`).
         quick: A CI-sized run (fewer participants, trials, demonstrations and training steps).
         seed: Seed of the demonstrations, the training and the first participant.
         overwrite: Delete an existing `output_dir` first.
@@ -55,6 +58,7 @@ class StudyConfig:
     output_dir: str = "outputs/study"
     operator: OperatorConfig = field(default_factory=default_operator_config)
     eating: EatingSettings = field(default_factory=EatingSettings)
+    grasp: GraspSettings = field(default_factory=GraspSettings)
     quick: bool = False
     seed: int = 0
     overwrite: bool = False
@@ -65,6 +69,7 @@ class StudyConfig:
         if self.operator.type == "none":
             raise ValueError("A study needs simulated participants: --operator.type=rational (or expert).")
         if self.quick:
+            self.grasp.quick_sized()
             defaults = EatingSettings()
             for name, value in QUICK.items():
                 if getattr(self.eating, name) == getattr(defaults, name):
@@ -125,6 +130,8 @@ def trial_json(trial: Trial) -> dict:
 def run_study(cfg: StudyConfig) -> dict:
     """Run the study and write its outputs; return the results."""
     output_dir = prepare_output_dir(cfg)
+    if cfg.study == "grasp":
+        return run_grasp_study(output_dir, cfg.grasp, cfg.operator, cfg.seed, dataclasses.asdict(cfg))
     start = time.perf_counter()
     trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
     results = results_of(trials)

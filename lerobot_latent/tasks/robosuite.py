@@ -160,6 +160,8 @@ class RobosuiteGraspConfig(RobosuiteTaskConfig):
         lift_height: Lift needed for success, m.
         hold_time: Time the lifted grasp must last, s.
         style_tolerance: Largest accepted |achieved - commanded| grasp style.
+        style_levels: 0: each episode's style is uniform in [-1, 1]; n > 0: one of n evenly spaced styles,
+            the (reset seed mod n)-th (see `robosuite_tasks.grasp.Grasp`).
     """
 
     task: str = "Grasp-v0"
@@ -169,6 +171,7 @@ class RobosuiteGraspConfig(RobosuiteTaskConfig):
     lift_height: float = 0.10
     hold_time: float = 1.0
     style_tolerance: float = 0.2
+    style_levels: int = 0
     environment_state_dim = 7
 
     def __post_init__(self):
@@ -187,6 +190,7 @@ class RobosuiteGraspConfig(RobosuiteTaskConfig):
             "lift_height": self.lift_height,
             "hold_time": self.hold_time,
             "style_tolerance": self.style_tolerance,
+            "style_levels": self.style_levels,
         }
 
     def make_demonstrator(self) -> Demonstrator:

@@ -1,0 +1,114 @@
+"""The grasp-style study's pieces: the evenly spaced intended styles, the operator's Grasp view through a
+demonstrated grasp, the settings, and the outputs' schema (from synthetic trials: the rollouts
+themselves are exercised by `lerobot-latent-study --study=grasp --quick=true`)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lerobot_latent.studies import grasp
+from lerobot_latent.studies.grasp import CONDITIONS, MEASURES, TESTED, GraspSettings
+from lerobot_latent.studies.rollouts import Trial
+from lerobot_latent.studies.study import StudyConfig, run_study
+
+
+def test_intended_styles_are_evenly_spaced_and_the_view_follows_a_demonstrated_grasp():
+    from lerobot_latent.operators.views import GraspView, task_view
+    from lerobot_latent.tasks.robosuite import RobosuiteGraspConfig
+    from robosuite_tasks.grasp_demonstrator import GraspDemonstrator
+
+    env = RobosuiteGraspConfig(task_variant="drill", style_levels=4).make_env()
+    try:
+        styles = [float(env.reset(seed=seed)[1]["goal"][0]) for seed in (8, 5, 2, 7)]
+        np.testing.assert_allclose(styles, [-1.0, -1 / 3, 1 / 3, 1.0], atol=1e-6)
+        observation, info = env.reset(seed=1)
+        view = task_view(env.unwrapped)
+        assert isinstance(view, GraspView)
+        view.reset(env.unwrapped, info, np.random.default_rng(0))
+        demonstrator = GraspDemonstrator(lift_range=(0.13, 0.13))
+        demonstrator.reset(env, observation, info, np.random.default_rng(1))
+        seen = []
+        for _ in range(110):
+            operator_view = view.observe(env.unwrapped, observation, info)
+            seen.append((view.phase, operator_view.gripper, operator_view.final))
+            assert operator_view.position.shape == operator_view.target.shape == (5,)
+            observation, _, _, _, info = env.step(demonstrator.act(observation))
+        phases = [phase for phase, _, _ in seen]
+        assert list(dict.fromkeys(phases)) == ["reach", "approach", "close", "lift"]
+        assert {g for p, g, _ in seen if p in ("reach", "approach")} == {-1.0}
+        assert {g for p, g, _ in seen if p in ("close", "lift")} == {1.0}
+        finals = [final for _, _, final in seen]
+        assert not any(finals[: phases.index("lift") + view.hold_steps]) and finals[-1]
+        assert info["is_success"]
+    finally:
+        env.close()
+
+
+def test_settings_quick_and_bad_flags():
+    cfg = StudyConfig(study="grasp", quick=True)
+    assert cfg.grasp.objects == ["drill"] and cfg.grasp.styles == 10
+    assert cfg.grasp.participants * cfg.grasp.trials % cfg.grasp.styles == 0
+    kept = StudyConfig(study="grasp", quick=True, grasp=GraspSettings(participants=3))
+    assert kept.grasp.participants == 3
+    with pytest.raises(ValueError, match="--grasp.objects"):
+        GraspSettings(objects=["mug"])
+    with pytest.raises(ValueError, match="--grasp.styles"):
+        GraspSettings(styles=0)
+    with pytest.raises(ValueError, match="--grasp.time_limit_s"):
+        GraspSettings(time_limit_s=float("nan"))
+
+
+def synthetic_trials() -> dict[str, list[Trial]]:
+    """Two objects; the end effector reaches every intended style, the cVAE always the same one."""
+    rng = np.random.default_rng(0)
+    trials = {}
+    for variant in ("bottle", "drill"):
+        for condition in CONDITIONS:
+            trials[f"{variant}/{condition}"] = []
+            for k, style in enumerate(np.linspace(-1, 1, 6)):
+                achieved = style + 0.05 * rng.standard_normal() if condition == "end_effector" else 0.3
+                trials[f"{variant}/{condition}"].append(
+                    Trial(
+                        participant=k % 2,
+                        success=condition == "end_effector" and k % 3 > 0,
+                        completion_time_s=float(rng.uniform(4, 15)),
+                        joystick_input=1.0,
+                        trajectory_length_m=0.4,
+                        path=rng.normal(size=(5, 3)),
+                        robot_states=np.zeros((5, 8)),
+                        metrics={"achieved_style": achieved, "style_error": abs(achieved - style)},
+                        goal=(float(style),),
+                    )
+                )
+    return trials
+
+
+def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
+    trials = synthetic_trials()
+    trained = {"bottle": {"dataset_root": "x"}, "drill": {"dataset_root": "y"}}
+    monkeypatch.setattr(grasp, "run_grasp", lambda *args: (trials, trained))
+    cfg = StudyConfig(study="grasp", output_dir=str(tmp_path / "grasp"))
+    run_study(cfg)
+    out = tmp_path / "grasp"
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) == {*trials, "tests", "coverage"}
+    for name in trials:
+        assert set(results[name]) == set(MEASURES)
+        assert all(value["n"] == 6 and value["std"] >= 0 for value in results[name].values())
+    assert results["drill/end_effector"]["success_rate"]["mean"] == pytest.approx(4 / 6)
+    assert results["drill/cvae"]["style_reached"]["mean"] == pytest.approx(1 / 6)  # only style 0.2
+    assert [(t["a"], t["b"], t["measure"]) for t in results["tests"]] == [
+        (f"{v}/end_effector", f"{v}/cvae", m) for v in ("bottle", "drill") for m in TESTED
+    ]
+    assert all(set(t) == {"measure", "a", "b", "t", "df", "p"} and t["df"] == 10 for t in results["tests"])
+    assert results["coverage"]["drill/end_effector"]["pearson"]["r"] > 0.95
+    assert results["coverage"]["drill/cvae"]["pearson"] is None  # the achieved style never varies
+    assert len(results["coverage"]["bottle/cvae"]["achieved_mean"]) == 6
+    table = (out / "results.md").read_text()
+    assert "| drill/cvae |" in table and "drill/end_effector − drill/cvae: style_error" in table
+    for figure in ("measures.png", "styles.png"):
+        assert (out / figure).stat().st_size > 10_000
+    per_trial = json.loads((out / "trials.json").read_text())
+    assert per_trial["bottle/cvae"][0]["goal"] == [-1.0] and "robot_states" not in per_trial["bottle/cvae"][0]
+    assert json.loads((out / "run.json").read_text())["trained"]["drill"]["dataset_root"] == "y"
