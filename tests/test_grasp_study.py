@@ -47,7 +47,7 @@ def test_intended_styles_are_evenly_spaced_and_the_view_follows_a_demonstrated_g
 
 def test_settings_quick_and_bad_flags():
     cfg = StudyConfig(study="grasp", quick=True)
-    assert cfg.grasp.objects == ["drill"] and cfg.grasp.styles == 10
+    assert cfg.grasp.objects == ["drill"] and cfg.grasp.styles == 4
     assert cfg.grasp.participants * cfg.grasp.trials % cfg.grasp.styles == 0
     kept = StudyConfig(study="grasp", quick=True, grasp=GraspSettings(participants=3))
     assert kept.grasp.participants == 3

@@ -64,16 +64,16 @@ MEASURES = {
 }
 #: Measures tested between the conditions of each object (end effector vs cVAE; positive t: cVAE lower).
 TESTED = ("success_rate", "style_error", "completion_time_s")
-#: What `--quick=true` changes: one object, 10 intended styles, CI-sized recording and training.
+#: What `--quick=true` changes: one object, 4 intended styles, CI-sized recording and training.
 QUICK = {
     "objects": ["drill"],
     "participants": 2,
-    "trials": 5,
-    "styles": 10,
+    "trials": 2,
+    "styles": 4,
     "familiarization": 0,
     "time_limit_s": 10.0,
-    "demonstrations": 10,
-    "train_steps": 1000,
+    "demonstrations": 6,
+    "train_steps": 500,
 }
 
 
