@@ -14,33 +14,42 @@ from lerobot_latent.studies.study import StudyConfig, run_study
 
 
 def test_intended_styles_are_evenly_spaced_and_the_view_follows_a_demonstrated_grasp():
-    from lerobot_latent.operators.views import GraspView, task_view
+    """A demonstration drives the arm while the operator watches: the view's sub-goals and gripper wishes
+    follow it, the operator presses the gripper button, and the episode record keeps the task's
+    achieved style."""
+    from lerobot_latent.interfaces.operator_input import GRIPPER
+    from lerobot_latent.operators.configuration_rational import RationalOperatorConfig
+    from lerobot_latent.operators.env import OperatorEnv
+    from lerobot_latent.operators.views import GraspView
     from lerobot_latent.tasks.robosuite import RobosuiteGraspConfig
     from robosuite_tasks.grasp_demonstrator import GraspDemonstrator
 
-    env = RobosuiteGraspConfig(task_variant="drill", style_levels=4).make_env()
+    raw = RobosuiteGraspConfig(task_variant="drill", style_levels=4, episode_length=160).make_env()
+    env = OperatorEnv(raw, RationalOperatorConfig(), axes=2, num_modes=2, participant=1)
     try:
         styles = [float(env.reset(seed=seed)[1]["goal"][0]) for seed in (8, 5, 2, 7)]
         np.testing.assert_allclose(styles, [-1.0, -1 / 3, 1 / 3, 1.0], atol=1e-6)
         observation, info = env.reset(seed=1)
-        view = task_view(env.unwrapped)
-        assert isinstance(view, GraspView)
-        view.reset(env.unwrapped, info, np.random.default_rng(0))
+        assert isinstance(env.view, GraspView)
         demonstrator = GraspDemonstrator(lift_range=(0.13, 0.13))
-        demonstrator.reset(env, observation, info, np.random.default_rng(1))
-        seen = []
-        for _ in range(110):
-            operator_view = view.observe(env.unwrapped, observation, info)
-            seen.append((view.phase, operator_view.gripper, operator_view.final))
-            assert operator_view.position.shape == operator_view.target.shape == (5,)
-            observation, _, _, _, info = env.step(demonstrator.act(observation))
-        phases = [phase for phase, _, _ in seen]
+        demonstrator.reset(raw, observation, info, np.random.default_rng(1))
+        phases, presses = [env.view.phase], [info["operator_buttons"][GRIPPER]]
+        for _ in range(159):
+            observation, _, terminated, _, info = env.step(demonstrator.act(observation))
+            phases.append(env.view.phase)
+            presses.append(info["operator_buttons"][GRIPPER])
+            assert info["operator_target"].shape == (5,)
+            if terminated:  # the operator saw the lift held and pressed done
+                break
         assert list(dict.fromkeys(phases)) == ["reach", "approach", "close", "lift"]
-        assert {g for p, g, _ in seen if p in ("reach", "approach")} == {-1.0}
-        assert {g for p, g, _ in seen if p in ("close", "lift")} == {1.0}
-        finals = [final for _, _, final in seen]
-        assert not any(finals[: phases.index("lift") + view.hold_steps]) and finals[-1]
-        assert info["is_success"]
+        assert presses[0] == -1.0  # the first wish (open) is pressed for
+        close = phases.index("close")
+        assert 1.0 in presses[close:] and -1.0 not in presses[1:]
+        assert terminated and info["is_success"]
+        assert phases.count("lift") > env.view.hold_steps
+        record = env.episodes[-1]
+        assert record.done_pressed and record.metrics["style_error"] <= 0.2
+        assert record.metrics["achieved_style"] == pytest.approx(-1 / 3, abs=0.2)
     finally:
         env.close()
 
