@@ -296,7 +296,8 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
 
 
 def measures_figure(results: dict, trials: dict[str, list[Trial]], path: Path) -> Path:
-    """One panel per measure: the mean per object and condition, whiskers at ± one SD."""
+    """One panel per measure: the mean per object and condition, whiskers at ± one standard error of the
+    mean (an SD whisker of a success rate would leave [0, 1])."""
     shown = ("success_rate", "style_error", "style_reached", "completion_time_s")
     objects = list(dict.fromkeys(name.split("/")[0] for name in trials))
     figure, axes = plt.subplots(1, len(shown), figsize=(3.6 * len(shown), 3.2))
@@ -305,7 +306,9 @@ def measures_figure(results: dict, trials: dict[str, list[Trial]], path: Path) -
             names = [f"{variant}/{condition}" for variant in objects]
             x = np.arange(len(objects)) + (k - 0.5) * 0.38
             means = [results[name][measure]["mean"] for name in names]
-            sds = [results[name][measure]["std"] for name in names]
+            sds = [
+                results[name][measure]["std"] / np.sqrt(max(results[name][measure]["n"], 1)) for name in names
+            ]
             color = "tab:orange" if condition == "cvae" else "tab:gray"
             ax.bar(x, means, width=0.36, color=color, yerr=sds, capsize=3, label=condition.replace("_", " "))
         ax.set_xticks(range(len(objects)), objects)
