@@ -1,4 +1,5 @@
-"""What every `lerobot-latent-*` command shares: a flag its config refuses ends with that message.
+"""What every `lerobot-latent-*` command shares: a flag its config refuses ends with that message, and
+an output folder is never overwritten unless asked.
 
 draccus wraps a config's own `__post_init__` error in "Couldn't instantiate class ... using the given
 arguments" and prints a long traceback; `run_cli` shows the config's message instead (the flag and its
@@ -8,6 +9,7 @@ missing or unknown field). Other errors keep their traceback.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -38,3 +40,18 @@ def run_cli(cli: Callable[[], T]) -> T:
             raise
         print(f"{Path(sys.argv[0]).name}: error: {refused}", file=sys.stderr)
         raise SystemExit(2) from None
+
+
+def fresh_output_dir(output_dir: str | Path, overwrite: bool, alternative: str = "") -> Path:
+    """`output_dir`, created; a non-empty one is refused unless `overwrite` (then emptied first).
+    `alternative` adds another way out to the message (e.g. a resume flag)."""
+    output_dir = Path(output_dir)
+    if output_dir.exists() and any(output_dir.iterdir()):
+        if not overwrite:
+            raise FileExistsError(
+                f"--output_dir '{output_dir}' is not empty. Choose a new folder or pass --overwrite=true"
+                f"{alternative}."
+            )
+        shutil.rmtree(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    return output_dir

@@ -52,10 +52,9 @@ def test_bad_study_flags_are_refused(tmp_path):
     with pytest.raises(ValueError, match="simulated participants"):
         StudyConfig(operator=NoOperatorConfig())
     (tmp_path / "keep").write_text("x")
-    from lerobot_latent.studies.study import prepare_output_dir
-
     with pytest.raises(FileExistsError, match="--overwrite=true"):
-        prepare_output_dir(StudyConfig(output_dir=str(tmp_path)))
+        run_study(StudyConfig(output_dir=str(tmp_path)))
+    assert (tmp_path / "keep").read_text() == "x"
 
 
 def test_bars_figure_whiskers_when_the_mean_lies_outside_the_percentiles(tmp_path):

@@ -24,7 +24,7 @@ from pathlib import Path
 import datasets
 from lerobot.configs import parser
 
-from lerobot_latent.cli import run_cli
+from lerobot_latent.cli import fresh_output_dir, run_cli
 from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
@@ -131,17 +131,12 @@ RESUMABLE = ("workers", "overwrite", "resume")
 def prepare_output_dir(cfg: ReproduceConfig) -> Path:
     """A new or emptied `output_dir`, or with `--resume`, the previous run's if its settings match."""
     output_dir = Path(cfg.output_dir)
-    if output_dir.exists() and any(output_dir.iterdir()):
-        if cfg.resume:
-            check_resumable(cfg, output_dir)
-            return output_dir
-        if not cfg.overwrite:
-            raise FileExistsError(
-                f"--output_dir '{output_dir}' is not empty. Choose a new folder, pass --overwrite=true, or "
-                "--resume=true to continue an interrupted run."
-            )
-        shutil.rmtree(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.resume and output_dir.exists() and any(output_dir.iterdir()):
+        check_resumable(cfg, output_dir)
+        return output_dir
+    output_dir = fresh_output_dir(
+        output_dir, cfg.overwrite, ", or --resume=true to continue an interrupted run"
+    )
     (output_dir / "run.json").write_text(json.dumps({"config": dataclasses.asdict(cfg)}, indent=2))
     return output_dir
 

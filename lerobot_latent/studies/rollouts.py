@@ -13,7 +13,7 @@ over from task to task (the vector env is synchronous: the operators live in thi
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,8 @@ RECORDED_SEED_OFFSET = 100_000
 
 @dataclass(frozen=True)
 class Trial:
-    """The measures of one recorded trial (the paper's dependent measures)."""
+    """The measures of one recorded trial (the paper's dependent measures), and the task's own measures
+    at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`."""
 
     participant: int
     success: bool
@@ -44,6 +45,8 @@ class Trial:
     trajectory_length_m: float
     path: np.ndarray
     robot_states: np.ndarray
+    metrics: dict[str, float] = field(default_factory=dict)
+    goal: tuple[float, ...] = ()
 
 
 def trial_json(trial: Trial) -> dict:
@@ -63,6 +66,8 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         trajectory_length_m=record.trajectory_length(),
         path=np.asarray(record.end_effector),
         robot_states=np.asarray(record.robot_state),
+        metrics=dict(record.metrics),
+        goal=tuple(float(g) for g in np.asarray(record.goal).reshape(-1)),
     )
 
 

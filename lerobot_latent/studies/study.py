@@ -4,6 +4,7 @@ Example:
     lerobot-latent-study --study=eating --output_dir=outputs/study/eating
     lerobot-latent-study --study=eating --output_dir=outputs/study/eating_quick --quick=true
     lerobot-latent-study --study=cooking --output_dir=outputs/study/cooking
+    lerobot-latent-study --study=grasp --output_dir=outputs/study/grasp
 
 Simulated participants (`--operator.*`, the noisy-rational operator by default) use every condition
 through LeRobot's own rollout (`eval_policy_all`). Writes `results.json` (condition → measure →
@@ -22,19 +23,19 @@ import torch
 from lerobot.configs import parser
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_latent.cli import run_cli
+from lerobot_latent.cli import fresh_output_dir, run_cli
 from lerobot_latent.coverage import StateCoverage
-from lerobot_latent.evaluation.reproduce import prepare_output_dir
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.cooking import CookingSettings, write_cooking
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
+from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
 from lerobot_latent.studies.rollouts import Trial, trial_json
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 
-STUDIES = ("eating", "cooking")
+STUDIES = ("eating", "cooking", "grasp")
 #: What `--quick` changes: a CI-sized study.
 QUICK = {"participants": 4, "trials": 2, "familiarization": 1, "demonstrations": 24, "train_steps": 2000}
 #: The eating study's tests: cVAE against High Assist, as in the paper (positive t: cVAE lower).
@@ -46,13 +47,14 @@ class StudyConfig:
     """`lerobot-latent-study` configuration.
 
     Args:
-        study: Which study (`eating`, `cooking`).
+        study: Which study (`eating`, `cooking`, `grasp`).
         output_dir: Folder for datasets, models and results; must be new or empty unless
             `--overwrite=true`.
         operator: The simulated participants (`--operator.type=rational`, with its population ranges,
             e.g. `--operator.beta=[10,10]` for one β).
         eating: Size of the eating study (participants, trials, familiarization, demonstrations, ...).
         cooking: Size of the cooking study (participants, demonstrations, time limits, ...).
+        grasp: Size of the grasp-style study (`lerobot_latent.studies.grasp.GraspSettings`).
         quick: A CI-sized run (fewer participants, trials, demonstrations and training steps).
         seed: Seed of the demonstrations, the training and the first participant.
         overwrite: Delete an existing `output_dir` first.
@@ -63,6 +65,7 @@ class StudyConfig:
     operator: OperatorConfig = field(default_factory=default_operator_config)
     eating: EatingSettings = field(default_factory=EatingSettings)
     cooking: CookingSettings = field(default_factory=CookingSettings)
+    grasp: GraspSettings = field(default_factory=GraspSettings)
     quick: bool = False
     seed: int = 0
     overwrite: bool = False
@@ -77,6 +80,7 @@ class StudyConfig:
                 self.cooking.apply_quick()
             self.cooking.validate()
         if self.quick:
+            self.grasp.quick_sized()
             defaults = EatingSettings()
             for name, value in QUICK.items():
                 if getattr(self.eating, name) == getattr(defaults, name):
@@ -135,9 +139,11 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
 
 def run_study(cfg: StudyConfig) -> dict:
     """Run the study and write its outputs; return the results."""
-    output_dir = prepare_output_dir(cfg)
+    output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite)
     if cfg.study == "cooking":
         return write_cooking(output_dir, cfg.cooking, cfg.operator, cfg.seed, cfg.quick)
+    if cfg.study == "grasp":
+        return run_grasp_study(output_dir, cfg.grasp, cfg.operator, cfg.seed, dataclasses.asdict(cfg))
     start = time.perf_counter()
     trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
     dataset = LeRobotDataset("local/robosuite_feed", root=trained["dataset_root"])
