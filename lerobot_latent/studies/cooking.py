@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
@@ -35,7 +34,11 @@ from lerobot_latent.operators.base import Operator, OperatorConfig
 from lerobot_latent.operators.views import cook_pour_point_offset
 from lerobot_latent.policies.end_effector.configuration_end_effector import COOKING_MODES, EndEffectorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
-from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
+from lerobot_latent.studies.demonstrations import (
+    demonstration_coverage,
+    record_demonstrations,
+    save_checkpoint,
+)
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
 from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json
@@ -123,19 +126,9 @@ def cook_env_config(
 def train_aligned_cvae(output_dir: Path, settings: CookingSettings, seed: int) -> tuple[Path, dict, dict]:
     """Record Cook, train the cVAE (the gripper button on its gripper entry), align it with the stick;
     return its checkpoint, what was trained, and the end-effector interface's controlled point."""
-    root = output_dir / "datasets" / "robosuite_cook"
-    if not root.exists():
-        record_dataset(
-            RecordConfig(
-                env=RobosuiteCookConfig(),
-                dataset=DatasetRecordConfig(
-                    repo_id="local/robosuite_cook", root=str(root), num_episodes=settings.demonstrations
-                ),
-                seed=seed,
-                num_workers=min(settings.workers, settings.demonstrations),
-            )
-        )
-    dataset = LeRobotDataset("local/robosuite_cook", root=root)
+    dataset = record_demonstrations(
+        output_dir, "robosuite_cook", RobosuiteCookConfig(), settings.demonstrations, seed, settings.workers
+    )
     config = LatentActionConfig(
         model="cvae", latent_dim=settings.latent_dim, gripper_action_index=GRIPPER_ACTION_INDEX
     )
@@ -152,12 +145,11 @@ def train_aligned_cvae(output_dir: Path, settings: CookingSettings, seed: int) -
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_cook"], 1 / 20)
     env.close()
     path = output_dir / "models" / "cvae"
-    for part in (result.policy, result.preprocessor, result.postprocessor):
-        part.save_pretrained(path)
+    save_checkpoint(result, path)
     trained = {
         "train": result.metrics,
         "alignment": alignment,
-        "dataset_root": str(root),
+        "dataset_root": str(dataset.root),
         "demonstration_s": dataset.meta.total_frames / dataset.meta.fps,
     }
     return path, trained, {"tool_offset": tool_offset.tolist()}
@@ -247,8 +239,7 @@ def write_cooking(
     pour-point paths seen from above, as Fig. 11); return the results."""
     start = time.perf_counter()
     trials, trained = run_cooking(output_dir, settings, operator, seed)
-    dataset = LeRobotDataset("local/robosuite_cook", root=trained["dataset_root"])
-    results = results_of(trials, StateCoverage.from_dataset(dataset))
+    results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
     elapsed = time.perf_counter() - start
     (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
@@ -22,7 +21,10 @@ from lerobot_latent.interfaces.make_interface import make_interface
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
-from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
+from lerobot_latent.studies.demonstrations import (
+    record_demonstrations,
+    save_checkpoint,
+)
 from lerobot_latent.studies.rollouts import Trial, run_condition
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
 from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
@@ -91,19 +93,9 @@ def condition_operator(operator: OperatorConfig, checkpoint: Path) -> OperatorCo
 def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
     """Record Feed, train the cVAE, align it with the stick; return its checkpoint and what was trained
     (metrics, alignment and the dataset's root)."""
-    root = output_dir / "datasets" / "robosuite_feed"
-    if not root.exists():
-        record_dataset(
-            RecordConfig(
-                env=RobosuiteFeedConfig(),
-                dataset=DatasetRecordConfig(
-                    repo_id="local/robosuite_feed", root=str(root), num_episodes=settings.demonstrations
-                ),
-                seed=seed,
-                num_workers=settings.workers,
-            )
-        )
-    dataset = LeRobotDataset("local/robosuite_feed", root=root)
+    dataset = record_demonstrations(
+        output_dir, "robosuite_feed", RobosuiteFeedConfig(), settings.demonstrations, seed, settings.workers
+    )
     config = LatentActionConfig(model="cvae", latent_dim=settings.latent_dim)
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
@@ -113,9 +105,8 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_feed"], 1 / 20)
     env.close()
     path = output_dir / "models" / "cvae"
-    for part in (result.policy, result.preprocessor, result.postprocessor):
-        part.save_pretrained(path)
-    return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(root)}
+    save_checkpoint(result, path)
+    return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
 
 
 def run_eating(

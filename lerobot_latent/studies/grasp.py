@@ -36,7 +36,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 from scipy import stats  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -45,7 +44,11 @@ from lerobot_latent.interfaces.make_interface import make_interface  # noqa: E40
 from lerobot_latent.operators.base import OperatorConfig  # noqa: E402
 from lerobot_latent.policies.end_effector import EndEffectorConfig  # noqa: E402
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
-from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
+from lerobot_latent.studies.demonstrations import (  # noqa: E402
+    demonstration_coverage,
+    record_demonstrations,
+    save_checkpoint,
+)
 from lerobot_latent.studies.out_of_distribution import (  # noqa: E402
     out_of_distribution,
     out_of_distribution_markdown,
@@ -157,27 +160,15 @@ def grasp_env_config(
 def train_cvae(output_dir: Path, variant: str, settings: GraspSettings, seed: int) -> tuple[Path, dict]:
     """Record the object's demonstrations and train its 1-DoF cVAE; return the checkpoint and a summary
     (training metrics and the dataset's root, whose states the cVAE was trained on)."""
-    repo_id = f"local/robosuite_grasp_{variant}"
-    root = output_dir / "datasets" / f"robosuite_grasp_{variant}"
-    if not root.exists():
-        record_dataset(
-            RecordConfig(
-                env=RobosuiteGraspConfig(task_variant=variant),
-                dataset=DatasetRecordConfig(
-                    repo_id=repo_id, root=str(root), num_episodes=settings.demonstrations
-                ),
-                seed=seed,
-                num_workers=settings.workers,
-            )
-        )
-    dataset = LeRobotDataset(repo_id, root=root)
+    env = RobosuiteGraspConfig(task_variant=variant)
+    name = f"robosuite_grasp_{variant}"
+    dataset = record_demonstrations(output_dir, name, env, settings.demonstrations, seed, settings.workers)
     config = LatentActionConfig(model="cvae", latent_dim=1, proportional_weight=settings.proportional_weight)
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     path = output_dir / "models" / variant / "cvae"
-    for part in (result.policy, result.preprocessor, result.postprocessor):
-        part.save_pretrained(path)
+    save_checkpoint(result, path)
     seconds = dataset.meta.total_frames / dataset.meta.fps
-    return path, {"train": result.metrics, "dataset_root": str(root), "demonstration_s": seconds}
+    return path, {"train": result.metrics, "dataset_root": str(dataset.root), "demonstration_s": seconds}
 
 
 def end_effector_interface(settings: GraspSettings) -> EndEffectorConfig:
@@ -369,12 +360,7 @@ def styles_figure(trials: dict[str, list[Trial]], tolerance: float, path: Path) 
 
 def state_coverages(trained: dict[str, dict]) -> dict[str, StateCoverage]:
     """Per object, the coverage of its cVAE's training states (`trained[object]["dataset_root"]`)."""
-    return {
-        variant: StateCoverage.from_dataset(
-            LeRobotDataset(f"local/robosuite_grasp_{variant}", root=info["dataset_root"])
-        )
-        for variant, info in trained.items()
-    }
+    return {variant: demonstration_coverage(info["dataset_root"]) for variant, info in trained.items()}
 
 
 def run_grasp_study(

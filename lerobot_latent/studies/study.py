@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 import datasets
 import torch
 from lerobot.configs import parser
-from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_latent.cli import fresh_output_dir, run_cli
 from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.cooking import CookingSettings, write_cooking
+from lerobot_latent.studies.demonstrations import demonstration_coverage
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
@@ -146,8 +146,7 @@ def run_study(cfg: StudyConfig) -> dict:
         return run_grasp_study(output_dir, cfg.grasp, cfg.operator, cfg.seed, dataclasses.asdict(cfg))
     start = time.perf_counter()
     trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
-    dataset = LeRobotDataset("local/robosuite_feed", root=trained["dataset_root"])
-    results = results_of(trials, StateCoverage.from_dataset(dataset))
+    results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
     elapsed = time.perf_counter() - start
     (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
