@@ -487,6 +487,11 @@ class Cook(GraspingEnv):
             "apple_in_bowl": self.apple_in_bowl(),
             "stir_passes": self.stirred_passes,
             "held_object": self.held,
+            # milestones on the way, so how far an unfinished attempt got can be told from `info`
+            **{f"{name}_held": self.holding(name) for name in SUBTASKS},
+            "eggs_poured": bool(eggs_poured >= self.eggs_min_poured),
+            "flour_metered": bool(abs(flour_poured - self.flour_fraction) <= self.pour_tolerance),
+            "apple_stirred": bool(self.stirred_passes >= self.stir_passes),
         }
         checks["eggs_success"] = bool(
             eggs_poured >= self.eggs_min_poured

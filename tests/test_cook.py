@@ -28,6 +28,12 @@ CHECKS = {
     "apple_in_bowl",
     "stir_passes",
     "held_object",
+    "eggs_held",
+    "flour_held",
+    "apple_held",
+    "eggs_poured",
+    "flour_metered",
+    "apple_stirred",
     "eggs_success",
     "flour_success",
     "apple_success",
@@ -198,7 +204,21 @@ def test_flour_success_rejects_the_wrong_place_and_amount(cook):
 def test_flour_held_over_the_shelf_is_not_returned(cook):
     flour_poured_and_returned(cook, UPRIGHT)
     cook.held = 1
-    assert not cook.subtask_checks()["flour_success"]
+    checks = cook.subtask_checks()
+    assert not checks["flour_success"] and checks["flour_held"] and not checks["eggs_held"]
+
+
+def test_milestones_follow_their_checks(cook):
+    checks = flour_poured_and_returned(cook, UPRIGHT)
+    assert checks["flour_metered"] and not checks["eggs_poured"]
+    cook.flour_fraction = min(cook.flour_fraction + 0.25, 0.99)
+    assert not cook.subtask_checks()["flour_metered"]
+    move_balls(cook, "eggs", 20, in_bowl_point(cook))
+    cook.stir_angle = 2.1 * 2 * np.pi
+    checks = cook.subtask_checks()
+    assert checks["eggs_poured"] and checks["apple_stirred"]
+    cook.stir_angle = 1.5 * 2 * np.pi
+    assert not cook.subtask_checks()["apple_stirred"]
 
 
 def test_apple_success_needs_it_in_the_bowl_and_stirred(cook):

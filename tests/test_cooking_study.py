@@ -95,6 +95,13 @@ def _trials(n: int, time: float, rng: np.random.Generator) -> list[Trial]:
             trajectory_length_m=1.0 + rng.random(),
             path=rng.random((5, 3)),
             robot_states=rng.random((5, 8)),
+            # participant i got i sub-goals of each sub-task far (the flour returned at the end)
+            metrics_max={
+                **{f"{s}_held": float(i >= 1) for s in SUBTASKS},
+                **{k: float(i >= 2) for k in ("eggs_poured", "flour_metered", "apple_stirred")},
+                **{k: float(i >= 3) for k in ("eggs_in_bin", "apple_in_bowl")},
+            },
+            metrics={"flour_on_shelf": float(i >= 3)},
         )
         for i in range(n)
     ]
@@ -111,7 +118,18 @@ def test_results_have_the_eating_schema_and_paired_tests():
     trials["cvae"]["recipe"][0] = dataclasses.replace(trials["cvae"]["recipe"][0], robot_states=training + 5)
     results = results_of(trials, coverage)
     json.dumps(results)
-    assert set(results) == {*CONDITIONS, "tests", "out_of_distribution", "out_of_distribution_threshold"}
+    assert set(results) == {
+        *CONDITIONS,
+        "tests",
+        "out_of_distribution",
+        "out_of_distribution_threshold",
+        "progress",
+    }
+    eggs = results["progress"]["cvae"]["eggs"]
+    assert eggs["trials"] == 4
+    assert eggs["reached"] == {"eggs grasped": 3, "eggs poured": 2, "eggs in bin": 1, "eggs done": 0}
+    recipe = results["progress"]["end_effector"]["recipe"]["reached"]
+    assert len(recipe) == 12 and recipe["flour returned"] == 1 and recipe["apple stirred"] == 2
     assert results["out_of_distribution"]["cvae"]["trials"] == 4 * len(PHASES)
     assert results["out_of_distribution"]["cvae"]["left"] >= 1
     for name in CONDITIONS:
@@ -126,6 +144,7 @@ def test_results_have_the_eating_schema_and_paired_tests():
     table = results_markdown(results, "# header")
     assert "t(10) = -6.9, p < .001" in table and "t(10) = -5.1" in table and "| cvae |" in table
     assert "trials that left" in table
+    assert "| recipe | flour returned | 1/4 | 1/4 |" in table
 
 
 def test_cooking_flags_quick_and_refusals():

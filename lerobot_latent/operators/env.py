@@ -125,6 +125,9 @@ class EpisodeRecord:
         done_pressed: Whether the episode ended by the done button.
         metrics: The task's own scalar `info` entries at the latest observation (e.g. Grasp's
             `achieved_style` and `style_error`, `lift`).
+        metrics_max: The largest value of each of those entries over the episode (a bool: whether it
+            was ever true), so how far a trial got is known even when it ends in a timeout.
+        metrics_min: The smallest value of each over the episode.
     """
 
     participant: int
@@ -137,6 +140,8 @@ class EpisodeRecord:
     success: list[bool] = field(default_factory=list)
     done_pressed: bool = False
     metrics: dict[str, float] = field(default_factory=dict)
+    metrics_max: dict[str, float] = field(default_factory=dict)
+    metrics_min: dict[str, float] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -262,6 +267,9 @@ class OperatorEnv(gym.Wrapper):
             record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
         record.success.append(info["is_success"])
         record.metrics = metrics
+        for key, value in metrics.items():
+            record.metrics_max[key] = max(value, record.metrics_max.get(key, value))
+            record.metrics_min[key] = min(value, record.metrics_min.get(key, value))
         observation = {**observation, **operator_observation(command.latent, command.buttons)}
         if self.oracle is not None:
             self.oracle.observe(observation)

@@ -34,6 +34,7 @@ from lerobot_latent.operators.base import Operator, OperatorConfig
 from lerobot_latent.operators.views import cook_pour_point_offset
 from lerobot_latent.policies.end_effector.configuration_end_effector import COOKING_MODES, EndEffectorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.studies.cooking_progress import cooking_progress, progress_markdown
 from lerobot_latent.studies.demonstrations import (
     demonstration_coverage,
     record_demonstrations,
@@ -187,7 +188,8 @@ def run_cooking(
 def results_of(trials: dict[str, dict[str, list[Trial]]], coverage: StateCoverage) -> dict:
     """`results.json`: per condition the recipe's measures and each sub-task's success rate; the paired
     t-tests cVAE vs End-Effector on the recipe (negative t: cVAE lower, the paper's sign); the
-    out-of-distribution counts over every trial (sub-tasks and recipe) of each condition."""
+    out-of-distribution counts over every trial (sub-tasks and recipe) of each condition; how far the
+    trials of each phase got (`progress`: trials that reached each sub-goal)."""
     values = {}
     for name, phases in trials.items():
         values[name] = {m: measure_values(phases["recipe"], m).tolist() for m in MEASURES}
@@ -198,6 +200,7 @@ def results_of(trials: dict[str, dict[str, list[Trial]]], coverage: StateCoverag
     every_trial = {name: [t for phase in PHASES for t in phases[phase]] for name, phases in trials.items()}
     results["out_of_distribution"] = out_of_distribution(every_trial, coverage)
     results["out_of_distribution_threshold"] = coverage.threshold
+    results["progress"] = cooking_progress(trials)
     return results
 
 
@@ -228,6 +231,7 @@ def results_markdown(results: dict, header: str) -> str:
     lines += out_of_distribution_markdown(
         results["out_of_distribution"], results["out_of_distribution_threshold"]
     )
+    lines += progress_markdown(results["progress"])
     return "\n".join(lines) + "\n"
 
 

@@ -36,7 +36,8 @@ RECORDED_SEED_OFFSET = 100_000
 @dataclass(frozen=True)
 class Trial:
     """The measures of one recorded trial (the paper's dependent measures), and the task's own measures
-    at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`."""
+    at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`;
+    `metrics_max`/`metrics_min` are each measure's extremes over the trial (how far it got)."""
 
     participant: int
     success: bool
@@ -47,6 +48,8 @@ class Trial:
     robot_states: np.ndarray
     metrics: dict[str, float] = field(default_factory=dict)
     goal: tuple[float, ...] = ()
+    metrics_max: dict[str, float] = field(default_factory=dict)
+    metrics_min: dict[str, float] = field(default_factory=dict)
 
 
 def trial_json(trial: Trial) -> dict:
@@ -68,6 +71,8 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         robot_states=np.asarray(record.robot_state),
         metrics=dict(record.metrics),
         goal=tuple(float(g) for g in np.asarray(record.goal).reshape(-1)),
+        metrics_max=dict(record.metrics_max),
+        metrics_min=dict(record.metrics_min),
     )
 
 
