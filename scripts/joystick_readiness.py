@@ -45,6 +45,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1000, help="the trainer's seed (and test split)")
     parser.add_argument("--task", default="planar_sine", help="the --env.type whose dataset to record")
     parser.add_argument("--latent_dim", type=int, default=1)
+    parser.add_argument("--zero_input_weight", type=float, default=None, help="default: the config's")
     args = parser.parse_args()
     torch.set_num_threads(1)
     root = Path(args.root)
@@ -54,6 +55,8 @@ def main() -> None:
         record_dataset(RecordConfig(env=env_cfg, dataset=dataset_cfg, num_workers=2))
     dataset = LeRobotDataset("local/data", root=root)
     config = LatentActionConfig(model=args.model, latent_dim=args.latent_dim)
+    if args.zero_input_weight is not None:
+        config.zero_input_weight = args.zero_input_weight
     result = train_latent_policy(config, dataset, seed=args.seed)
     env = env_cfg.make_env().unwrapped
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)

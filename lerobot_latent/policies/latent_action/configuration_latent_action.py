@@ -66,6 +66,8 @@ class LatentActionConfig(PreTrainedConfig):
             α·a, and z = 0 to the zero command at every training state, so zero input stops the arm
             and smaller inputs move it proportionally slower (the paper's "scalable"). 0 gives the
             paper's loss alone.
+        zero_input_weight: Weight, inside the proportionality term, of its z = 0 part (the decoder
+            must give the zero command at z = 0 at every training state) relative to its α·z part.
         calibration_quantile: Full stick deflection reaches this quantile of the demonstrated latents'
             magnitudes (per latent dimension; tracked during training and stored in the checkpoint), so
             the whole demonstrated speed range is within the stick's range, for every model.
@@ -104,6 +106,7 @@ class LatentActionConfig(PreTrainedConfig):
     num_layers: int = 3
     kl_weight: float = 0.01
     proportional_weight: float = 1.0
+    zero_input_weight: float = 10.0
     calibration_quantile: float = 1.0
     condition_keys: list[str] = field(default_factory=lambda: [OBS_STATE])
     latent_key: str = OBS_LATENT
@@ -142,6 +145,7 @@ class LatentActionConfig(PreTrainedConfig):
             raise ValueError("--policy.latent_dim and --policy.hidden_dim must be positive.")
         check_number("kl_weight", self.kl_weight, positive=False)
         check_number("proportional_weight", self.proportional_weight, positive=False)
+        check_number("zero_input_weight", self.zero_input_weight, positive=False)
         if not 0.5 <= self.calibration_quantile <= 1:
             raise ValueError(
                 f"--policy.calibration_quantile must be in [0.5, 1], got {self.calibration_quantile}."

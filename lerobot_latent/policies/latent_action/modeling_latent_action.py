@@ -3,7 +3,7 @@
     encoder ψ(s, a) → z            (PCA: ψ(a); AE, cAE)      or → (μ, log σ²)   (VAE, cVAE)
     decoder φ'(z) → â              (PCA, AE, VAE)            or  φ(z, s) → â    (cAE, cVAE)
     loss = ‖a − â‖² + kl_weight · KL(N(μ, σ²) ‖ N(0, 1))   (the paper's; the KL term only for VAEs)
-         + proportional_weight · (‖α·a − φ(α·z, s)‖² + ‖a₀ − φ(0, s)‖²),  α ~ U[0, 1]
+         + proportional_weight · (‖α·a − φ(α·z, s)‖² + zero_input_weight · ‖a₀ − φ(0, s)‖²),  α ~ U[0, 1]
                                     (scaled inputs scale the action; zero input stops, at every state)
 
 All tensors here are normalized by the policy's processors (α·a means the scaled action in action
@@ -252,7 +252,7 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         zero = self.model.zero_action
         proportional_loss = nn.functional.mse_loss(
             scaled, alpha * action + (1 - alpha) * zero
-        ) + nn.functional.mse_loss(stopped, zero.expand_as(stopped))
+        ) + self.config.zero_input_weight * nn.functional.mse_loss(stopped, zero.expand_as(stopped))
         loss = recon_loss + self.config.proportional_weight * proportional_loss
         terms = {"recon_loss": recon_loss, "proportional_loss": proportional_loss}
         if log_var is not None:
