@@ -4,7 +4,8 @@ an output folder is never overwritten unless asked.
 draccus wraps a config's own `__post_init__` error in "Couldn't instantiate class ... using the given
 arguments" and prints a long traceback; `run_cli` shows the config's message instead (the flag and its
 fix) and exits with status 2, as argparse does for a bad argument; so do draccus' own complaints (a
-missing or unknown field). Other errors keep their traceback.
+missing or unknown field) and the `UsageError`s a command raises while it runs (an output folder that
+exists, an input that is missing). Other errors keep their traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +21,19 @@ from draccus.utils import ParsingError
 T = TypeVar("T")
 
 
+class UsageError(Exception):
+    """An error in what the user asked for, whose message names the flag and the fix: `run_cli` prints
+    it on one line instead of a traceback."""
+
+
+class OutputExistsError(UsageError, FileExistsError):
+    """An output folder or file that a command would overwrite."""
+
+
+class InputMissingError(UsageError, FileNotFoundError):
+    """An input (dataset, checkpoint, run folder) that is not where a flag says."""
+
+
 def config_error(error: ParsingError) -> Exception | None:
     """What to tell the user: the `ValueError` a config raised while draccus built it, or draccus' own
     complaint (a missing or unknown field); `None` for any other failure (a bug keeps its traceback)."""
@@ -27,15 +41,15 @@ def config_error(error: ParsingError) -> Exception | None:
         error = error.__cause__
     if error.__cause__ is None:
         return error
-    return error.__cause__ if isinstance(error.__cause__, ValueError) else None
+    return error.__cause__ if isinstance(error.__cause__, (ValueError, UsageError)) else None
 
 
 def run_cli(cli: Callable[[], T]) -> T:
     """Run a draccus-wrapped command; a refused config prints `<command>: error: <message>`, exit 2."""
     try:
         return cli()
-    except ParsingError as error:
-        refused = config_error(error)
+    except (ParsingError, UsageError) as error:
+        refused = error if isinstance(error, UsageError) else config_error(error)
         if refused is None:
             raise
         print(f"{Path(sys.argv[0]).name}: error: {refused}", file=sys.stderr)
@@ -48,7 +62,7 @@ def fresh_output_dir(output_dir: str | Path, overwrite: bool, alternative: str =
     output_dir = Path(output_dir)
     if output_dir.exists() and any(output_dir.iterdir()):
         if not overwrite:
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"--output_dir '{output_dir}' is not empty. Choose a new folder or pass --overwrite=true"
                 f"{alternative}."
             )

@@ -24,7 +24,7 @@ from pathlib import Path
 import datasets
 from lerobot.configs import parser
 
-from lerobot_latent.cli import fresh_output_dir, run_cli
+from lerobot_latent.cli import InputMissingError, fresh_output_dir, run_cli
 from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
@@ -145,7 +145,7 @@ def check_resumable(cfg: ReproduceConfig, output_dir: Path) -> None:
     """Refuse to resume a run whose `run.json` is missing or whose settings differ from `cfg`."""
     run_file = output_dir / "run.json"
     if not run_file.is_file():
-        raise FileNotFoundError(
+        raise InputMissingError(
             f"--resume=true: '{run_file}' is missing, so '{output_dir}' is not a lerobot-latent-reproduce "
             "run. Choose its output_dir, or a new folder without --resume."
         )

@@ -33,6 +33,7 @@ from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
 from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
+from lerobot_latent.cli import InputMissingError
 from lerobot_latent.interfaces.operator_input import BUTTONS, CARRIER, operator_observation
 from lerobot_latent.operators.views import TaskView
 
@@ -126,7 +127,7 @@ def load_interface(path: str | Path | None) -> tuple[Any, Any, Any]:
         )
     folder = Path(path)
     if not (folder / "config.json").is_file():
-        raise FileNotFoundError(
+        raise InputMissingError(
             f"{INTERFACE_FLAG}={path}: no policy checkpoint there (no config.json); pass the "
             "pretrained_model folder of the evaluated policy (the same folder as --policy.path)."
         )

@@ -29,7 +29,7 @@ from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.cli import run_cli
+from lerobot_latent.cli import OutputExistsError, run_cli
 from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.episodes import (
@@ -130,7 +130,7 @@ def resolve_root(dataset_cfg: DatasetRecordConfig, resume: bool) -> Path:
         return root
     for taken in (root, shards_dir(root)):
         if taken.exists():
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"'{taken}' already exists; recording never overwrites. To continue an interrupted "
                 "recording into it, rerun the same command with --resume=true; otherwise pass a new "
                 "--dataset.root, or delete the folder first."

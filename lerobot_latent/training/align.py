@@ -25,7 +25,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import OBS_STATE
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.cli import run_cli
+from lerobot_latent.cli import OutputExistsError, run_cli
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.teleop.checkpoint import load_checkpoint
 from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
@@ -67,7 +67,7 @@ class AlignConfig:
         if self.output_dir is None:
             raise ValueError("Pass --output_dir=<new folder> for the aligned checkpoint.")
         if self.output_dir.exists():
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"--output_dir '{self.output_dir}' already exists; choose a new folder or delete it."
             )
         if self.num_states < 2:

@@ -13,6 +13,8 @@ from lerobot.datasets.compute_stats import get_feature_stats
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from torch import Tensor
 
+from lerobot_latent.cli import InputMissingError
+
 
 def load_columns(dataset: LeRobotDataset, keys: list[str]) -> dict[str, Tensor]:
     """The given feature columns of the whole dataset as float32 tensors, in one read."""
@@ -66,7 +68,7 @@ def check_dataset_root(repo_id: str, root: str | Path) -> None:
     """
     root = Path(root)
     if not root.exists():
-        raise FileNotFoundError(f"--dataset.root '{root}' does not exist. {record_hint(repo_id, root)}")
+        raise InputMissingError(f"--dataset.root '{root}' does not exist. {record_hint(repo_id, root)}")
     if not root.is_dir():
         raise NotADirectoryError(
             f"--dataset.root '{root}' is a file, not a dataset folder: point it at the folder holding "
@@ -75,7 +77,7 @@ def check_dataset_root(repo_id: str, root: str | Path) -> None:
     info_file = root / "meta" / "info.json"
     if not info_file.is_file():
         state = "is empty, not a LeRobot dataset" if not any(root.iterdir()) else "has no meta/info.json"
-        raise FileNotFoundError(f"--dataset.root '{root}' {state}. {record_hint(repo_id, root)}")
+        raise InputMissingError(f"--dataset.root '{root}' {state}. {record_hint(repo_id, root)}")
     try:
         info = json.loads(info_file.read_text())
     except (OSError, json.JSONDecodeError) as error:

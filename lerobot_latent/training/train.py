@@ -35,7 +35,7 @@ from lerobot_latent.checkpoints.validation import (
     root_cause,
     validate_checkpoint,
 )
-from lerobot_latent.cli import run_cli
+from lerobot_latent.cli import OutputExistsError, run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 from lerobot_latent.training.trainer import TrainResult, train_latent_policy
@@ -100,7 +100,7 @@ class FastTrainConfig:
         if self.output_dir.exists():
             clean_interrupted_save(self.output_dir)
         if self.output_dir.exists():
-            raise FileExistsError(
+            raise OutputExistsError(
                 f"--output_dir '{self.output_dir}' already exists; a run never overwrites another. "
                 "Choose a new --output_dir or delete the old one."
             )
