@@ -54,7 +54,9 @@ def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
     """A decoder that outputs `b` everywhere, on demonstrations that all stand still (a = a₀): the scaled
     copy and the zero-input copy each miss a₀ by ‖b − a₀‖², so the term is (1 + zero_input_weight)
     times that."""
-    policy = LatentActionPolicy(make_config(model), dataset_stats=make_stats())
+    config = make_config(model)
+    config.zero_input_weight = 10.0
+    policy = LatentActionPolicy(config, dataset_stats=make_stats())
     last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
         last.weight.zero_()
@@ -63,9 +65,7 @@ def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
     _, info = policy.forward({STATE: torch.randn(16, 5), ACTION: stop.expand(16, 5).clone()})
     expected = torch.mean((last.bias - stop) ** 2).item()
     assert info["recon_loss"] == pytest.approx(expected, rel=1e-5)
-    weight = policy.config.zero_input_weight
-    assert weight == 10.0
-    assert info["proportional_loss"] == pytest.approx((1 + weight) * expected, rel=1e-5)
+    assert info["proportional_loss"] == pytest.approx((1 + 10.0) * expected, rel=1e-5)
 
 
 @pytest.mark.parametrize("model,conditional", [("ae", False), ("vae", False), ("cae", True), ("cvae", True)])

@@ -40,6 +40,7 @@ class TrainSettings:
     hidden_dim: int = 30
     num_layers: int = 3
     kl_weight: float = 0.01
+    zero_input_weight: float = LatentActionConfig.zero_input_weight
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,7 @@ def train_job(job: Job, dataset: LeRobotDataset) -> list[TrainResult]:
         hidden_dim=job.train.hidden_dim,
         num_layers=job.train.num_layers,
         kl_weight=job.train.kl_weight,
+        zero_input_weight=job.train.zero_input_weight,
     )
     steps, batch_size = job.train.steps, job.train.batch_size
     if job.ensemble:

@@ -39,7 +39,7 @@ from lerobot_latent.evaluation.pipeline import (
 )
 from lerobot_latent.evaluation.report import results_markdown
 from lerobot_latent.evaluation.tasks import TASKS
-from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS, LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 
 #: What `--quick` changes (only where the flag is still at its default).
@@ -62,6 +62,8 @@ class ReproduceConfig:
         hidden_dim: Hidden width of encoder and decoder, for every model.
         num_layers: Linear layers of encoder and decoder, for every model.
         kl_weight: KL weight of VAE and cVAE.
+        zero_input_weight: Weight of the zero-input part of the proportionality term, for every model
+            (the policy's default).
         control_pairs: (start, goal) pairs of the controllability search per model.
         control_iterations: Adam iterations of the controllability search.
         control_lr: Adam learning rate of the controllability search.
@@ -86,6 +88,7 @@ class ReproduceConfig:
     hidden_dim: int = 30
     num_layers: int = 3
     kl_weight: float = 0.01
+    zero_input_weight: float = LatentActionConfig.zero_input_weight
     control_pairs: int = 1000
     control_iterations: int = 100
     control_lr: float = 0.3
@@ -169,7 +172,9 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
     before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
     PCA-relative results for the models it finished."""
-    train = TrainSettings(cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight)
+    train = TrainSettings(
+        cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight, cfg.zero_input_weight
+    )
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
     )

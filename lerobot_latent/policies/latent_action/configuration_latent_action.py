@@ -106,7 +106,7 @@ class LatentActionConfig(PreTrainedConfig):
     num_layers: int = 3
     kl_weight: float = 0.01
     proportional_weight: float = 1.0
-    zero_input_weight: float = 10.0
+    zero_input_weight: float = 1.0
     calibration_quantile: float = 1.0
     condition_keys: list[str] = field(default_factory=lambda: [OBS_STATE])
     latent_key: str = OBS_LATENT
