@@ -23,6 +23,21 @@ from robosuite_tasks.demonstrators import PourDemonstrator
 from robosuite_tasks.grasping import GRIPPER_CLOSE, GRIPPER_OPEN
 from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM, Pour
 
+#: The flour's metering (`PourDemonstrator` arguments). Pour's defaults suit its 40-ball cup, ±4 balls;
+#: the flour has 24 balls, ±2.4, and its last few balls, in a steep container, slide out as a block
+#: (the pause came too late to stop it). So the tilting holds at a slower slide of the balls in the
+#: container, the balls about to leave are predicted twice as far ahead, the last 4 balls are
+#: approached slowly, and the pour tops up while more than 1 ball is missing, pausing on the balls a
+#: ball diameter past the container. The eggs (emptied whole) keep Pour's defaults.
+FLOUR_METERING = {
+    "slide_speed": 0.02,
+    "lookahead": 0.3,
+    "approach_balls": 4.0,
+    "out_margin": 0.012,
+    "top_up": 1.0,
+    "top_up_on_balls_out": True,
+}
+
 
 class PourView:
     """One Cook container as `PourDemonstrator` sees a Pour scene: its lip (a site fixed to the hand),
@@ -110,15 +125,16 @@ class Hold(Segment):
 
 
 class PourSegment(Segment):
-    """Pour's metered pouring of the held container into the bowl (its carry, tilt and straightening)."""
+    """Pour's metered pouring of the held container into the bowl (its carry, tilt and straightening),
+    with `metering` overriding `PourDemonstrator`'s metering arguments."""
 
-    def __init__(self, name: str, fraction: Callable[[], float], steps: int):
-        self.name, self.fraction, self.steps = name, fraction, steps
+    def __init__(self, name: str, fraction: Callable[[], float], steps: int, metering: dict[str, float]):
+        self.name, self.fraction, self.steps, self.metering = name, fraction, steps, metering
 
     def start(self, demo: CookDemonstrator) -> None:
         super().start(demo)
         self.step = 0
-        self.pour = PourDemonstrator()
+        self.pour = PourDemonstrator(**self.metering)
         self.pour.plan(PourView(demo.env, self.name, self.fraction(), self.steps), demo.rng)
 
     def act(self) -> np.ndarray:
@@ -242,9 +258,11 @@ class CookDemonstrator(Demonstrator):
             Move(lifted, rng.uniform(0.8, 1.0), GRIPPER_CLOSE),
         ]
 
-    def pour(self, name: str, fraction: Callable[[], float], steps: int) -> list[Segment]:
+    def pour(
+        self, name: str, fraction: Callable[[], float], steps: int, metering: dict[str, float]
+    ) -> list[Segment]:
         """Bring the held container to the home pose (where Pour's cup starts, and the arm's posture
-        settles back to Pour's), then Pour's metered pouring."""
+        settles back to Pour's), then Pour's metered pouring with the `metering` arguments."""
         rng = self.rng
 
         def home() -> np.ndarray:
@@ -253,7 +271,7 @@ class CookDemonstrator(Demonstrator):
         return [
             Move(home, rng.uniform(1.5, 1.9), GRIPPER_CLOSE, arc=rng.uniform(0.0, 0.04)),
             Hold(rng.uniform(0.2, 0.4), GRIPPER_CLOSE),
-            PourSegment(name, fraction, steps),
+            PourSegment(name, fraction, steps, metering),
         ]
 
     def withdraw(self) -> list[Segment]:
@@ -279,7 +297,7 @@ class CookDemonstrator(Demonstrator):
 
         return [
             *self.grasp(0),
-            *self.pour("eggs", lambda: 1.0, self.empty_steps),
+            *self.pour("eggs", lambda: 1.0, self.empty_steps, {}),
             Move(above_bin, rng.uniform(1.5, 2.0), GRIPPER_CLOSE, arc=rng.uniform(0.03, 0.06)),
             Move(in_bin, rng.uniform(0.8, 1.0), GRIPPER_CLOSE),
             *self.withdraw(),
@@ -298,7 +316,7 @@ class CookDemonstrator(Demonstrator):
 
         return [
             *self.grasp(1),
-            *self.pour("flour", lambda: env.flour_fraction, self.pour_steps),
+            *self.pour("flour", lambda: env.flour_fraction, self.pour_steps, FLOUR_METERING),
             Move(above_place, rng.uniform(1.5, 2.0), GRIPPER_CLOSE, arc=rng.uniform(0.04, 0.07)),
             Move(on_shelf, rng.uniform(0.7, 0.9), GRIPPER_CLOSE),
             *self.withdraw(),

@@ -99,6 +99,14 @@ class PourDemonstrator(Demonstrator):
     then slowly) to top up; otherwise, or when less than `final_time` of the episode is left, it
     straightens the cup. The speeds and the desired flow are drawn per episode.
 
+    The defaults are tuned for Pour's cup (40 balls, ±4 allowed). For fewer balls and a tighter
+    tolerance (Cook's flour, `FLOUR_METERING` in `robosuite_tasks/cook_demonstrator.py`): within
+    `approach_balls` of the requested count it tilts on proportionally slower (down to `approach_floor`
+    of its speed), so that the last balls leave one by one; and with `top_up_on_balls_out` a top-up
+    pauses once at most `top_up` balls are missing out of the cup, counting only the balls more than
+    `out_margin` out of it (the pause stops those about to leave, and one just over the lip falls back:
+    counting them, a top-up of a few balls pauses before any leaves).
+
     Args:
         carry_range: Range of the carry duration, s.
         overlap: Time before the carry's end at which the tilting starts, s.
@@ -116,6 +124,13 @@ class PourDemonstrator(Demonstrator):
         lookahead: Horizon of the prediction of the balls about to leave, s.
         pause_backoff: How far a pause turns the cup back, rad.
         top_up: Missing balls above which the demonstrator tilts again after a pause.
+        approach_balls: Missing balls (counting those about to leave) below which the tilting on slows
+            down in proportion; 0 never slows down.
+        approach_floor: Smallest fraction of the tilting speed in the slow approach.
+        out_margin: How far out of the cup a ball must be to count as out when a top-up pauses, m.
+        top_up_on_balls_out: A top-up pauses on the balls `out_margin` out of the cup alone, once at most
+            `top_up` are missing (otherwise on those out plus those about to leave, reaching the
+            requested count).
         final_time: Time before the episode's end at which the cup is straightened whatever was poured, s.
         max_tilt_acceleration: Largest change of the tilt rate, rad/s², as a wrist cannot reverse at once.
     """
@@ -139,6 +154,10 @@ class PourDemonstrator(Demonstrator):
         lookahead: float = 0.15,
         pause_backoff: float = 0.1,
         top_up: float = 2.0,
+        approach_balls: float = 0.0,
+        approach_floor: float = 0.25,
+        out_margin: float = 0.0,
+        top_up_on_balls_out: bool = False,
         final_time: float = 1.5,
         max_tilt_acceleration: float = 5.0,
     ):
@@ -157,6 +176,10 @@ class PourDemonstrator(Demonstrator):
         self.lookahead = lookahead
         self.pause_backoff = pause_backoff
         self.top_up = top_up
+        self.approach_balls = approach_balls
+        self.approach_floor = approach_floor
+        self.out_margin = out_margin
+        self.top_up_on_balls_out = top_up_on_balls_out
         self.final_time = final_time
         self.max_tilt_acceleration = max_tilt_acceleration
 
@@ -194,6 +217,7 @@ class PourDemonstrator(Demonstrator):
         self.target_out = self.env.fraction * self.env.num_balls
         self.end_time = self.env.horizon * self.dt - self.final_time
         self.phase, self.tilt, self.rate, self.flow_tilt, self.pause_tilt = "pour", 0.0, 0.0, 0.0, 0.0
+        self.topping_up, self.balls_past_lip = False, 0  # tilting again after a pause
         self.lift = np.zeros(3)  # how far turning the cup back about the hand has raised the lip
         self.history: deque[int] = deque(maxlen=self.flow_window + 1)
         self.previous_balls = self.env.ball_positions()
@@ -206,7 +230,8 @@ class PourDemonstrator(Demonstrator):
 
     def watch_balls(self) -> tuple[int, int, float, float]:
         """Balls out of the cup, balls about to leave it, the outflow (balls per step), and how fast the
-        balls in the cup slide towards the lip (m/s).
+        balls in the cup slide towards the lip (m/s); with `top_up_on_balls_out`, also those more than
+        `out_margin` out of it (`balls_past_lip`).
 
         A ball is about to leave when its position `lookahead` seconds ahead, at its current velocity,
         is outside the cup where the cup is now (world velocities: turning the cup moves no ball out).
@@ -217,6 +242,8 @@ class PourDemonstrator(Demonstrator):
         in_cup = self.env.inside_cup(local)
         leaving = in_cup & ~self.env.inside_cup(local + self.lookahead * local_velocity)
         balls_out = self.env.num_balls - int(in_cup.sum())
+        if self.top_up_on_balls_out:
+            self.balls_past_lip = self.env.num_balls - int(self.env.inside_cup(local, self.out_margin).sum())
         self.history.append(balls_out)
         flow = (self.history[-1] - self.history[0]) / max(len(self.history) - 1, 1)
         slide = float(np.median(local_velocity[in_cup, 0])) if in_cup.any() else 0.0
@@ -234,26 +261,39 @@ class PourDemonstrator(Demonstrator):
         )
         return min(speed, stoppable, distance / self.dt)
 
+    def poured_enough(self, balls_out: int, leaving: int) -> bool:
+        """Whether the pour (or top-up) pauses now."""
+        if self.top_up_on_balls_out and self.topping_up:
+            return self.balls_past_lip >= self.target_out - self.top_up
+        return balls_out + leaving >= self.target_out
+
     def tilt_rate(self) -> float:
         """Tilt rate (rad/s) of the current phase, from what the demonstrator sees of the balls."""
         balls_out, leaving, flow, slide = self.watch_balls()
         if self.phase != "straighten" and self.t >= self.end_time:
             self.phase = "straighten"
-        if self.phase == "pour" and balls_out + leaving >= self.target_out:
+        if self.phase == "pour" and self.poured_enough(balls_out, leaving):
             self.phase, self.flow_tilt = "pause", self.tilt
             self.pause_tilt = max(self.tilt - self.pause_backoff, 0.0)
         if self.phase == "pause" and self.tilt <= self.pause_tilt and leaving == 0 and flow == 0:
             self.phase = "pour" if balls_out < self.target_out - self.top_up else "straighten"
+            self.topping_up = self.phase == "pour"
         if self.phase == "straighten":
             return -self.braked(self.straighten_speed, self.tilt)
         if self.phase == "pause":
             return -self.braked(self.straighten_speed, self.tilt - self.pause_tilt)
+        slow = 1.0
+        if self.approach_balls > 0:
+            missing = self.target_out - balls_out - leaving
+            slow = float(np.clip(missing / self.approach_balls, self.approach_floor, 1.0))
         if self.tilt < max(self.approach_tilt, self.flow_tilt - self.pause_backoff / 2):
             speed = self.tilt_speed
         else:
             # Tilt on below the desired flow and sliding speed, hold at them, ease back above them.
             excess = max(flow / self.flow if balls_out > 0 else 0.0, slide / self.slide_speed)
             speed = self.pour_speed * float(np.clip(1.0 - excess, -self.max_backoff, 1.0))
+            if speed > 0:
+                speed *= slow  # easing back is never slowed
         return min(speed, self.braked(self.tilt_speed, self.max_tilt - self.tilt))
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:

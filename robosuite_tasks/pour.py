@@ -231,11 +231,13 @@ class Pour(AssistiveEnv):
         return (points - cup_position) @ cup_rotation
 
     @staticmethod
-    def inside_cup(local: np.ndarray) -> np.ndarray:
-        """Which points, given in the cup's frame, lie inside the cup."""
-        radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT)
+    def inside_cup(local: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Which points, given in the cup's frame, lie inside the cup (or within `margin` m of it)."""
+        radius = CUP_INNER_RADIUS + np.tan(CUP_FLARE) * np.clip(local[:, 2], 0.0, CUP_HEIGHT) + margin
         return (
-            (np.linalg.norm(local[:, :2], axis=1) < radius) & (local[:, 2] > 0) & (local[:, 2] < CUP_HEIGHT)
+            (np.linalg.norm(local[:, :2], axis=1) < radius)
+            & (local[:, 2] > -margin)
+            & (local[:, 2] < CUP_HEIGHT + margin)
         )
 
     def ball_masks(self) -> tuple[np.ndarray, np.ndarray]:

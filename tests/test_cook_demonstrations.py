@@ -13,9 +13,14 @@ from lerobot_latent.recording.episodes import episode_frames  # noqa: E402
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
 from lerobot_latent.tasks.robosuite import RobosuiteCookConfig  # noqa: E402
 from robosuite_tasks.cook import Cook  # noqa: E402
+from robosuite_tasks.cook_demonstrator import FLOUR_METERING  # noqa: E402
+from robosuite_tasks.demonstrators import PourDemonstrator  # noqa: E402
+from robosuite_tasks.pour import CUP_HEIGHT, Pour  # noqa: E402
 
 
-@pytest.mark.parametrize(("subtask", "seed"), [("eggs", 7), ("flour", 8)])
+# Flour seed 7003 asks for 17.6 of 24 balls: Pour's metering, unchanged, poured 21 (the last balls slid
+# out as a block while the pause turned the container back), outside the ±2.4 allowed.
+@pytest.mark.parametrize(("subtask", "seed"), [("eggs", 7), ("flour", 8), ("flour", 7003)])
 def test_container_demonstrations_succeed_and_keep_actions_in_limits(subtask, seed):
     cfg = RobosuiteCookConfig(subtask=subtask)
     env = cfg.make_env()
@@ -43,3 +48,21 @@ def test_apple_recording_loads_with_lerobot_dataset(tmp_path):
     assert dataset.features["action"]["shape"] == (8,)
     frame = dataset[0]
     assert frame["task"] == "put the apple in the bowl and stir"
+
+
+def test_flour_top_up_pauses_on_balls_past_the_lip():
+    just_over_the_lip, fallen = [[0.0, 0.0, CUP_HEIGHT + 0.004]], [[0.0, 0.0, CUP_HEIGHT + 0.03]]
+    margin = FLOUR_METERING["out_margin"]
+    assert not Pour.inside_cup(np.array(just_over_the_lip))[0]
+    assert Pour.inside_cup(np.array(just_over_the_lip), margin)[0]
+    assert not Pour.inside_cup(np.array(fallen), margin)[0]
+    pour = PourDemonstrator(**FLOUR_METERING)
+    pour.target_out, pour.topping_up, pour.balls_past_lip = 10.0, False, 0
+    assert pour.poured_enough(8, 2) and not pour.poured_enough(8, 1)  # the first pour counts those leaving
+    pour.topping_up = True  # a top-up pauses on balls past the lip, once at most `top_up` are missing
+    assert not pour.poured_enough(9, 2)
+    pour.balls_past_lip = 9
+    assert pour.poured_enough(9, 0)
+    default = PourDemonstrator()  # Pour's own: every pause counts the balls about to leave
+    default.target_out, default.topping_up = 10.0, True
+    assert default.poured_enough(8, 2) and not default.poured_enough(9, 0)
