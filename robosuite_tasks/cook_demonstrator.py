@@ -26,9 +26,10 @@ from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM, Pour
 #: The flour's metering (`PourDemonstrator` arguments). Pour's defaults suit its 40-ball cup, ±4 balls;
 #: the flour has 24 balls, ±2.4, and its last few balls, in a steep container, slide out as a block
 #: (the pause came too late to stop it). So the tilting holds at a slower slide of the balls in the
-#: container, the balls about to leave are predicted twice as far ahead, the last 4 balls are
-#: approached slowly, and the pour tops up while more than 1 ball is missing, pausing on the balls a
-#: ball diameter past the container. The eggs (emptied whole) keep Pour's defaults.
+#: container, the last 4 balls are approached slowly, and the pour tops up while more than 1 ball is
+#: missing, pausing once the balls a ball diameter past the container leave at most 1 missing (as the
+#: pour begins with a pause at tilt 0, see `PourDemonstrator`, this rule pauses the whole pour); the
+#: balls about to leave are predicted 0.3 s ahead. The eggs (emptied whole) keep Pour's defaults.
 FLOUR_METERING = {
     "slide_speed": 0.02,
     "lookahead": 0.3,

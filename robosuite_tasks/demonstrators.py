@@ -107,6 +107,12 @@ class PourDemonstrator(Demonstrator):
     `out_margin` out of it (the pause stops those about to leave, and one just over the lip falls back:
     counting them, a top-up of a few balls pauses before any leaves).
 
+    The first look at the balls, when the tilting starts, measures their velocity over the whole carry
+    (`watch_balls` is not called before), so most balls seem about to leave and the pour usually begins
+    with a pause at tilt 0 (harmless: the cup waits until the balls seem still). With
+    `top_up_on_balls_out` what follows counts as a top-up, so in practice the whole pour pauses on the
+    balls past the lip (every traced flour pour did).
+
     Args:
         carry_range: Range of the carry duration, s.
         overlap: Time before the carry's end at which the tilting starts, s.
