@@ -1,8 +1,10 @@
 """`lerobot-latent-train`: the fast in-memory trainer."""
 
+import io
 import json
 import subprocess
 import sys
+from contextlib import redirect_stderr
 from dataclasses import dataclass
 from unittest import mock
 
@@ -28,11 +30,15 @@ class Outcome:
 
 
 def run(args: list[str]) -> Outcome:
-    """Run `lerobot-latent-train` in this process (imports once); errors come back as the CLI shows them."""
-    with mock.patch.object(sys, "argv", ["lerobot-latent-train", *args]):
+    """Run `lerobot-latent-train` in this process (imports once); errors come back as the CLI shows them:
+    a usage error as its one-line message and exit status, any other as the exception's message."""
+    stderr = io.StringIO()
+    with mock.patch.object(sys, "argv", ["lerobot-latent-train", *args]), redirect_stderr(stderr):
         try:
             train_cli.main()
-        except Exception as error:  # the CLI's error surfaces as the exception's message
+        except SystemExit as stop:
+            return Outcome(stop.code, stderr.getvalue())
+        except Exception as error:
             return Outcome(1, f"{type(error).__name__}: {error}")
     return Outcome(0, "")
 
@@ -98,7 +104,7 @@ def test_state_conditioning_beats_pca_on_sine(sine_dataset):
 
 def test_missing_dataset_root_says_how_to_record(tmp_path):
     result = run(["--dataset.repo_id=local/none", f"--dataset.root={tmp_path / 'none'}", "--steps=1"])
-    assert result.returncode != 0 and "lerobot-latent-record" in result.stderr
+    assert result.returncode == 2 and "lerobot-latent-record" in result.stderr
 
 
 def test_existing_output_dir_is_not_overwritten(tmp_path, sine_dataset):
@@ -109,7 +115,7 @@ def test_existing_output_dir_is_not_overwritten(tmp_path, sine_dataset):
             f"--output_dir={tmp_path}",
         ]
     )
-    assert result.returncode != 0 and "already exists" in result.stderr
+    assert result.returncode == 2 and "already exists" in result.stderr
 
 
 @pytest.mark.parametrize(
