@@ -18,6 +18,7 @@ from lerobot_latent.cli import run_cli
             "Unknown --env.subtask",
         ),
         ("lerobot_latent.interfaces.make_interface", [], "Missing required field(s) `env`"),
+        ("lerobot_latent.evaluation.reproduce", ["--zero_input_weight=-1"], "--zero_input_weight must be"),
     ],
 )
 def test_refused_flags_print_the_message_and_exit_2(module, argv, message, monkeypatch, capsys):

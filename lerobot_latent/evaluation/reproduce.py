@@ -14,6 +14,7 @@ its job finishes. Seed 0 of every model is kept under `models/`.
 import dataclasses
 import json
 import logging
+import math
 import os
 import resource
 import shutil
@@ -125,6 +126,9 @@ class ReproduceConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
+        for name in ("kl_weight", "zero_input_weight"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"--{name} must be a finite non-negative number, got {getattr(self, name)}.")
 
 
 #: Settings that do not change the results: a run may be resumed with other values.

@@ -18,7 +18,6 @@ condition (eggs, flour, apple, then the recipe), is the paper's, for both condit
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +41,7 @@ from lerobot_latent.studies.demonstrations import (
 )
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
+from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs
 from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 from lerobot_latent.tasks.robosuite import RobosuiteCookConfig
@@ -92,15 +92,12 @@ class CookingSettings:
 
     def apply_quick(self) -> None:
         """`--quick=true`: the `QUICK` sizes for every field left at its default."""
-        defaults = CookingSettings()
-        for name, value in QUICK.items():
-            if getattr(self, name) == getattr(defaults, name):
-                setattr(self, name, value)
+        apply_quick(self, QUICK)
 
     def validate(self) -> None:
-        for name in ("participants", "demonstrations", "train_steps", "latent_dim", "workers"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--cooking.{name} must be at least 1, got {getattr(self, name)}.")
+        require_at_least(
+            "cooking", self, ("participants", "demonstrations", "train_steps", "latent_dim", "workers")
+        )
         if self.participants < 2:
             raise ValueError("--cooking.participants must be at least 2 (the paired t-tests need two).")
         for name in ("subtask_time_s", "recipe_time_s"):
@@ -245,7 +242,6 @@ def write_cooking(
     trials, trained = run_cooking(output_dir, settings, operator, seed)
     results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
     elapsed = time.perf_counter() - start
-    (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
         "# The cooking study in silico (Losey et al., ICRA 2020, §VI-B)\n\n"
         f"`lerobot-latent-study --study=cooking{' --quick=true' if quick else ''}`: "
@@ -254,13 +250,10 @@ def write_cooking(
         f"({settings.recipe_time_s:.0f} s limit); cVAE trained on {trained['demonstration_s']:.0f} s of "
         f"demonstrations for {settings.train_steps} steps; operator `{operator.type}`; {elapsed:.0f} s."
     )
-    markdown = results_markdown(results, header)
-    (output_dir / "results.md").write_text(markdown)
     per_trial = {
         name: {phase: [trial_json(t) for t in ts] for phase, ts in phases.items()}
         for name, phases in trials.items()
     }
-    (output_dir / "trials.json").write_text(json.dumps(per_trial))
     recipes = {name: phases["recipe"] for name, phases in trials.items()}
     bars_figure(recipes, output_dir / "measures.png")
     trajectories_figure(recipes, CONDITIONS, output_dir / "trajectories.png")
@@ -270,6 +263,5 @@ def write_cooking(
         "trained": trained,
         "total_s": elapsed,
     }
-    (output_dir / "run.json").write_text(json.dumps(run, indent=2, default=str))
-    print(markdown)
+    write_study_outputs(output_dir, results, results_markdown(results, header), per_trial, run)
     return results

@@ -25,10 +25,9 @@ correlation between intended and achieved styles.
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -53,7 +52,8 @@ from lerobot_latent.studies.out_of_distribution import (  # noqa: E402
     out_of_distribution,
     out_of_distribution_markdown,
 )
-from lerobot_latent.studies.rollouts import Trial, run_condition  # noqa: E402
+from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs  # noqa: E402
+from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json  # noqa: E402
 from lerobot_latent.studies.statistics import summarize_conditions, t_test  # noqa: E402
 from lerobot_latent.tasks.robosuite import GRASP_VARIANTS, RobosuiteGraspConfig  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
@@ -123,21 +123,18 @@ class GraspSettings:
         unknown = [name for name in self.objects if name not in GRASP_VARIANTS]
         if unknown or not self.objects:
             raise ValueError(f"--grasp.objects must name some of {list(GRASP_VARIANTS)}, got {self.objects}.")
-        for name in ("participants", "trials", "styles", "demonstrations", "train_steps", "workers"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--grasp.{name} must be at least 1, got {getattr(self, name)}.")
+        require_at_least(
+            "grasp", self, ("participants", "trials", "styles", "demonstrations", "train_steps", "workers")
+        )
         if self.familiarization < 0:
             raise ValueError(f"--grasp.familiarization must be non-negative, got {self.familiarization}.")
         for name in ("time_limit_s", "linear_speed", "angular_speed"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"--grasp.{name} must be positive, got {getattr(self, name)}.")
 
-    def quick_sized(self) -> None:
-        """Apply `QUICK` to every setting still at its default."""
-        defaults = GraspSettings()
-        for name, value in QUICK.items():
-            if getattr(self, name) == getattr(defaults, name):
-                setattr(self, name, value)
+    def apply_quick(self) -> None:
+        """`--quick=true`: the `QUICK` sizes for every field left at its default."""
+        apply_quick(self, QUICK)
 
 
 def grasp_env_config(
@@ -373,7 +370,6 @@ def run_grasp_study(
     tolerance = RobosuiteGraspConfig().style_tolerance
     results = results_of(trials, tolerance, state_coverages(trained))
     elapsed = time.perf_counter() - start
-    (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
         "# The grasp-style study in silico (Losey et al., ICRA 2020, appendix, Fig. 13)\n\n"
         f"`lerobot-latent-study --study=grasp`: objects {', '.join(settings.objects)}; "
@@ -382,20 +378,9 @@ def run_grasp_study(
         f"evenly spaced intended styles; {settings.demonstrations} demonstrations and "
         f"{settings.train_steps} training steps per cVAE; operator `{operator.type}`; {elapsed:.0f} s."
     )
-    markdown = results_markdown(results, trials, header)
-    (output_dir / "results.md").write_text(markdown)
-    per_trial = {
-        name: [
-            {k: v for k, v in asdict(t).items() if k not in ("robot_states", "path")}
-            | {"path": t.path.tolist()}
-            for t in ts
-        ]
-        for name, ts in trials.items()
-    }
-    (output_dir / "trials.json").write_text(json.dumps(per_trial))
+    per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     measures_figure(results, trials, output_dir / "measures.png")
     styles_figure(trials, tolerance, output_dir / "styles.png")
     run = {"config": config, "trained": trained, "total_s": elapsed}
-    (output_dir / "run.json").write_text(json.dumps(run, indent=2, default=str))
-    print(markdown)
+    write_study_outputs(output_dir, results, results_markdown(results, trials, header), per_trial, run)
     return results

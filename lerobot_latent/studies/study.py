@@ -13,7 +13,6 @@ through LeRobot's own rollout (`eval_policy_all`). Writes `results.json` (condit
 """
 
 import dataclasses
-import json
 import logging
 import time
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
+from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs
 from lerobot_latent.studies.rollouts import Trial, trial_json
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 
@@ -80,14 +80,9 @@ class StudyConfig:
                 self.cooking.apply_quick()
             self.cooking.validate()
         if self.quick:
-            self.grasp.quick_sized()
-            defaults = EatingSettings()
-            for name, value in QUICK.items():
-                if getattr(self.eating, name) == getattr(defaults, name):
-                    setattr(self.eating, name, value)
-        for name in ("participants", "trials", "demonstrations", "train_steps"):
-            if getattr(self.eating, name) < 1:
-                raise ValueError(f"--eating.{name} must be at least 1, got {getattr(self.eating, name)}.")
+            self.grasp.apply_quick()
+            apply_quick(self.eating, QUICK)
+        require_at_least("eating", self.eating, ("participants", "trials", "demonstrations", "train_steps"))
         if self.eating.familiarization < 0:
             raise ValueError("--eating.familiarization must be non-negative.")
         if not self.eating.time_limit_s > 0:
@@ -148,7 +143,6 @@ def run_study(cfg: StudyConfig) -> dict:
     trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
     results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
     elapsed = time.perf_counter() - start
-    (output_dir / "results.json").write_text(json.dumps(results, indent=2))
     header = (
         "# The eating study in silico (Losey et al., ICRA 2020, §VI-A)\n\n"
         f"`lerobot-latent-study --study=eating{' --quick=true' if cfg.quick else ''}`: "
@@ -156,15 +150,11 @@ def run_study(cfg: StudyConfig) -> dict:
         f"condition after {cfg.eating.familiarization} familiarization trials; operator "
         f"`{cfg.operator.type}`; {elapsed:.0f} s."
     )
-    markdown = results_markdown(results, trials, header)
-    (output_dir / "results.md").write_text(markdown)
     per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
-    (output_dir / "trials.json").write_text(json.dumps(per_trial))
     bars_figure(trials, output_dir / "measures.png")
     trajectories_figure(trials, ("high_assist", "cvae"), output_dir / "trajectories.png")
     run = {"config": dataclasses.asdict(cfg), "trained": trained, "total_s": elapsed}
-    (output_dir / "run.json").write_text(json.dumps(run, indent=2, default=str))
-    print(markdown)
+    write_study_outputs(output_dir, results, results_markdown(results, trials, header), per_trial, run)
     return results
 
 
