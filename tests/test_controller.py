@@ -33,6 +33,28 @@ def test_matches_lerobot_pipeline(checkpoint, controller):
         np.testing.assert_allclose(controller.step(np.array(z), Q), expected, atol=1e-5)
 
 
+@pytest.mark.parametrize("model", ["ae", "cae"])
+def test_zero_input_gives_the_stop_command_without_a_deadband(sine_dataset, model):
+    """`exact_zero_input` on the fast path: with the deadband off, z = 0 still decodes to the zero command
+    (the state-blind decoder through its folded bias, the conditional one through its paired pass), and
+    the controller agrees with the LeRobot pipeline near zero."""
+    from lerobot_latent.policies.latent_action import LatentActionConfig
+    from lerobot_latent.training.trainer import train_latent_policy
+
+    result = train_latent_policy(
+        LatentActionConfig(model=model, deadband=0.0), sine_dataset, steps=50, batch_size=64, progress=False
+    )
+    fast = LatentController.from_checkpoint(result)
+    stop = np.clip(np.zeros(5), fast.action_min, fast.action_max)  # the zero command, within the limits
+    np.testing.assert_allclose(fast.step(np.zeros(1), Q), stop, atol=1e-12)
+    for z in ([1e-3], [-0.02], [0.6]):
+        batch = result.preprocessor(
+            {"observation.state": torch.tensor(Q, dtype=torch.float32), "observation.latent": torch.tensor(z)}
+        )
+        expected = result.postprocessor(result.policy.select_action(batch))[0].numpy()
+        np.testing.assert_allclose(fast.step(np.array(z), Q), expected, atol=1e-5)
+
+
 def test_deadband_gives_zero(controller):
     assert controller.deadband > 0
     np.testing.assert_array_equal(controller.step(np.array([controller.deadband / 2]), Q), np.zeros(5))

@@ -51,11 +51,12 @@ def test_every_model_trains_and_decodes(model):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
-    """A decoder that outputs `b` everywhere, on demonstrations that all stand still (a = a₀): the scaled
+    """Without `exact_zero_input`, a decoder that outputs `b` everywhere, on demonstrations that all stand still (a = a₀): the scaled
     copy and the zero-input copy each miss a₀ by ‖b − a₀‖², so the term is (1 + zero_input_weight)
     times that."""
     config = make_config(model)
     config.zero_input_weight = 10.0
+    config.exact_zero_input = False
     policy = LatentActionPolicy(config, dataset_stats=make_stats())
     last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
@@ -66,6 +67,36 @@ def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
     expected = torch.mean((last.bias - stop) ** 2).item()
     assert info["recon_loss"] == pytest.approx(expected, rel=1e-5)
     assert info["proportional_loss"] == pytest.approx((1 + 10.0) * expected, rel=1e-5)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_exact_zero_input_decodes_zero_to_the_stop_command_at_every_state(model):
+    """With `exact_zero_input` (the default), φ(0, s) is the zero command exactly, whatever the weights."""
+    policy = LatentActionPolicy(make_config(model), dataset_stats=make_stats()).eval()
+    with torch.no_grad():
+        for parameter in policy.model.decoder.parameters():
+            parameter.normal_()  # far from "stop" at z = 0 by themselves
+    states = torch.randn(64, 5)
+    stop = policy.model.zero_action.expand(64, 5)
+    assert not torch.allclose(policy.model.network(torch.zeros(64, 1), states), stop, atol=1e-2)
+    assert torch.equal(policy.model.decode(torch.zeros(64, 1), states), stop)
+    small = policy.model.decode(torch.full((64, 1), 1e-4), states)
+    assert (small - stop).abs().max() < 1e-2  # continuous at zero: small input, small motion
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_exact_zero_input_is_trained_through(model):
+    """The loss sees φ = f − f(0, s) + a₀: a network with a constant output decodes every latent to a₀,
+    so on demonstrations that all stand still both terms are zero, whatever the constant."""
+    policy = LatentActionPolicy(make_config(model), dataset_stats=make_stats())
+    last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.1, -0.2, 0.3, 0.0, 0.5]))
+    stop = policy.model.zero_action
+    _, info = policy.forward({STATE: torch.randn(16, 5), ACTION: stop.expand(16, 5).clone()})
+    assert info["recon_loss"] == pytest.approx(0.0, abs=1e-12)
+    assert info["proportional_loss"] == pytest.approx(0.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("model,conditional", [("ae", False), ("vae", False), ("cae", True), ("cvae", True)])

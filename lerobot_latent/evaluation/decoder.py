@@ -87,6 +87,8 @@ class FoldedDecoder(nn.Module):
 
     The stick → latent map (rotation, calibration) and the state normalization are affine, and so is the
     action unnormalization; only the stick's clipping to `±latent_range` and the action limits remain.
+    With `exact_zero_input`, the network's output at zero stick is subtracted as in
+    `LatentActionModel.decode` (folded into the last bias for the state-blind models).
 
     Args:
         decoder: The decoder to fold (not modified).
@@ -98,6 +100,7 @@ class FoldedDecoder(nn.Module):
         self.latent_dim = decoder.latent_dim
         self.latent_range = decoder.latent_range
         self.conditional = model.config.is_conditional
+        self.exact_zero_input = model.config.exact_zero_input
         self.layers = copy.deepcopy(model.decoder)
         linears = [m for m in self.layers.modules() if isinstance(m, nn.Linear)]
         with torch.no_grad():
@@ -116,15 +119,29 @@ class FoldedDecoder(nn.Module):
             weight, bias = last.weight.double(), last.bias.double()
             last.weight.copy_(weight * scale[:, None])
             last.bias.copy_(bias * scale + offset)
+            # The zero command in action units: what zero stick decodes to with `exact_zero_input`.
+            zero_command = (model.zero_action.double() * scale + offset).float()
+            if self.exact_zero_input and not self.conditional:
+                last.bias.add_(zero_command - self.layers(torch.zeros(1, self.latent_dim))[0])
         for parameter in self.layers.parameters():
             parameter.requires_grad_(False)
+        self.register_buffer("zero_command", zero_command)
         self.register_buffer("low", decoder.low.clone())
         self.register_buffer("high", decoder.high.clone())
 
     def forward(self, latent: Tensor, state: Tensor) -> Tensor:
         """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`."""
         latent = latent.clamp(-self.latent_range, self.latent_range)
-        action = self.layers(torch.cat([latent, state], dim=-1) if self.conditional else latent)
+        if not self.conditional:
+            action = self.layers(latent)
+        elif self.exact_zero_input:
+            inputs = torch.cat(
+                [torch.cat([latent, state], dim=-1), torch.cat([torch.zeros_like(latent), state], dim=-1)]
+            )
+            moved, resting = self.layers(inputs).chunk(2)
+            action = moved - resting + self.zero_command
+        else:
+            action = self.layers(torch.cat([latent, state], dim=-1))
         return torch.clamp(action, self.low, self.high)
 
 

@@ -68,6 +68,9 @@ class LatentController:
             `LatentActionModel.stick_to_latent`), times any extra user transform.
         gripper_index: The command entry the gripper button drives (the policy's
             `gripper_action_index`), or `None`.
+        zero_command: With it, the command is f(z, q) − f(0, q) + `zero_command` for the decoder network
+            f (the checkpoint's `exact_zero_input`: zero input decodes to exactly this command, action
+            units); `None`: f(z, q) itself.
     """
 
     def __init__(
@@ -86,6 +89,7 @@ class LatentController:
         deadband: float = 0.0,
         axis_transform: np.ndarray | None = None,
         gripper_index: int | None = None,
+        zero_command: np.ndarray | None = None,
     ):
         self.latent_dim = latent_dim
         self.state_dim = state_dim
@@ -97,6 +101,12 @@ class LatentController:
         _check_parameters(
             weights, state_scale, state_offset, action_scale, action_offset, self.action_min, self.action_max
         )
+        if zero_command is not None:
+            zero_command = np.array(zero_command, dtype=np.float64)
+            if zero_command.shape != (self.action_dim,) or not np.all(np.isfinite(zero_command)):
+                raise ValueError(
+                    f"zero_command must be {self.action_dim} finite values, got {zero_command!r:.80}."
+                )
         _check_range(self.latent_range, self.deadband)
         if gripper_index is not None and not 0 <= gripper_index < self.action_dim:
             raise ValueError(f"gripper_index must be in [0, {self.action_dim}), got {gripper_index}.")
@@ -106,6 +116,17 @@ class LatentController:
             weights, conditional, state_scale, state_offset, action_scale, action_offset, axis_transform
         )
         *self._hidden_layers, self._output_layer = self._weights
+        # f(0, q) depends on q for conditional decoders: both passes share the first layer's state part
+        # (`_exact_decode`); for the others it is a constant, folded into the output bias.
+        self._zero_command = zero_command if conditional else None
+        if zero_command is not None and not conditional:
+            w_out, b_out = self._output_layer
+            self._output_layer = (w_out, b_out + zero_command - self._network(np.zeros(latent_dim)))
+        if self._zero_command is not None:
+            (w0, b0), *rest = self._hidden_layers
+            self._paired_layers = [(w0[:, :latent_dim], w0[:, latent_dim:], b0)] + [
+                (w.T.copy(), b) for w, b in rest
+            ]
 
     def _fold(self, weights, conditional, state_scale, state_offset, action_scale, action_offset, transform):
         """Fold normalization (and the joystick alignment) into the first and last linear layers."""
@@ -171,6 +192,10 @@ class LatentController:
             deadband=config.deadband,
             axis_transform=stick_to_latent,
             gripper_index=config.gripper_action_index,
+            # The zero command (`normalized_zero_action`) in action units, exactly: 0 within the limits.
+            zero_command=np.clip(0.0, safety.action_min, safety.action_max)
+            if config.exact_zero_input
+            else None,
         )
 
     @classmethod
@@ -205,15 +230,10 @@ class LatentController:
             np.minimum(command, self.action_max, out=command)
             return np.maximum(command, self.action_min, out=command)
         x = np.maximum(np.minimum(z, self.latent_range), -self.latent_range)
-        if self._conditional:
-            x = np.concatenate((x, q))
-        for w, b in self._hidden_layers:
-            x = w.dot(x)
-            x += b
-            np.tanh(x, out=x)
-        w_out, b_out = self._output_layer
-        command = w_out.dot(x)
-        command += b_out
+        if self._zero_command is not None:
+            command = self._exact_decode(x, q)
+        else:
+            command = self._network(np.concatenate((x, q)) if self._conditional else x)
         # Whatever the weights hold (an inf bias, an overflow), a non-finite output is no command.
         if not isfinite(command.dot(command)):
             return np.zeros(self.action_dim)
@@ -221,6 +241,34 @@ class LatentController:
             command[self.gripper_index] = gripper
         np.minimum(command, self.action_max, out=command)
         np.maximum(command, self.action_min, out=command)
+        return command
+
+    def _network(self, x: np.ndarray) -> np.ndarray:
+        """The folded decoder network on its input `x` (the clipped latent, then q if conditional)."""
+        for w, b in self._hidden_layers:
+            x = w.dot(x)
+            x += b
+            np.tanh(x, out=x)
+        w_out, b_out = self._output_layer
+        command = w_out.dot(x)
+        command += b_out
+        return command
+
+    def _exact_decode(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """f(x, q) − f(0, q) + zero command: both rows through one pass, sharing the first layer's q part."""
+        (w_latent, w_state, b0), *rest = self._paired_layers
+        h = w_state.dot(q)
+        h += b0
+        pair = np.empty((2, len(h)))
+        np.add(w_latent.dot(x), h, out=pair[0])
+        pair[1] = h
+        np.tanh(pair, out=pair)
+        for w_t, b in rest:
+            pair = pair.dot(w_t)
+            pair += b
+            np.tanh(pair, out=pair)
+        command = self._output_layer[0].dot(pair[0] - pair[1])
+        command += self._zero_command
         return command
 
 

@@ -68,6 +68,11 @@ class LatentActionConfig(PreTrainedConfig):
             paper's loss alone.
         zero_input_weight: Weight, inside the proportionality term, of its z = 0 part (the decoder
             must give the zero command at z = 0 at every training state) relative to its α·z part.
+            Only with `exact_zero_input=false`: otherwise that part is zero by construction.
+        exact_zero_input: Decode with φ(z, s) − φ(0, s) + a₀ (a₀ the zero command), in training and on
+            every run-time path, so that zero input gives exactly the zero command at every state, for
+            every model alike. False: the network's φ itself, with z = 0 → a₀ only trained (the paper's
+            decoder when `proportional_weight` is 0 too).
         calibration_quantile: Full stick deflection reaches this quantile of the demonstrated latents'
             magnitudes (per latent dimension; tracked during training and stored in the checkpoint), so
             the whole demonstrated speed range is within the stick's range, for every model.
@@ -107,6 +112,7 @@ class LatentActionConfig(PreTrainedConfig):
     kl_weight: float = 0.01
     proportional_weight: float = 1.0
     zero_input_weight: float = 1.0
+    exact_zero_input: bool = True
     calibration_quantile: float = 1.0
     condition_keys: list[str] = field(default_factory=lambda: [OBS_STATE])
     latent_key: str = OBS_LATENT

@@ -6,6 +6,9 @@
          + proportional_weight · (‖α·a − φ(α·z, s)‖² + zero_input_weight · ‖a₀ − φ(0, s)‖²),  α ~ U[0, 1]
                                     (scaled inputs scale the action; zero input stops, at every state)
 
+With `exact_zero_input` (the default) the decoder is φ(z, s) = f(z, s) − f(0, s) + a₀ for the network f,
+in training and at run time, so z = 0 gives exactly the zero command a₀ and the last term vanishes.
+
 All tensors here are normalized by the policy's processors (α·a means the scaled action in action
 units, so it interpolates between a and the zero command a₀). `select_action` maps the operator's stick
 input (`config.latent_key`) onto the latent (clipping, calibration, alignment) and decodes it with the
@@ -109,6 +112,12 @@ class LatentActionModel(nn.Module):
                 condition_dim + action_dim, config.hidden_dim, encoder_out, config.num_layers
             )
             self.decoder = make_mlp(decoder_in, config.hidden_dim, action_dim, config.num_layers)
+        if config.exact_zero_input:
+            # f(z, s) − f(0, s) cancels the output bias: held at zero rather than left to drift on the
+            # rounding noise of its (exactly cancelling) gradients.
+            output_bias = [m for m in self.decoder.modules() if isinstance(m, nn.Linear)][-1].bias
+            nn.init.zeros_(output_bias)
+            output_bias.requires_grad_(False)
         # Deterministic latents are standardized so that training sees the same latent scale for every
         # model; the VAE's prior already does this for the variational ones.
         self.latent_norm = None if config.is_variational else LatentScaleNorm(d)
@@ -134,11 +143,21 @@ class LatentActionModel(nn.Module):
             return mean, log_var.clamp(-10.0, 10.0)
         return self.latent_norm(out), None
 
-    def decode(self, latent: Tensor, state: Tensor) -> Tensor:
-        """φ(z, s) for conditional models, φ'(z) otherwise."""
+    def network(self, latent: Tensor, state: Tensor) -> Tensor:
+        """The decoder network f(z, s) for conditional models, f(z) otherwise."""
         if self.config.is_conditional:
             return self.decoder(torch.cat([latent, state], dim=-1))
         return self.decoder(latent)
+
+    def decode(self, latent: Tensor, state: Tensor) -> Tensor:
+        """φ(z, s) for conditional models, φ'(z) otherwise: with `exact_zero_input`, the network's output
+        less its output at z = 0, plus the zero command (one network pass over both)."""
+        if not self.config.exact_zero_input:
+            return self.network(latent, state)
+        moved, resting = self.network(
+            torch.cat([latent, torch.zeros_like(latent)]), torch.cat([state, state])
+        ).chunk(2)
+        return moved - resting + self.zero_action
 
     def stick_to_latent(self, stick: Tensor) -> Tensor:
         """The latent of a stick input: clipped to `±latent_range`, rotated, then calibrated."""
@@ -241,18 +260,25 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         if self.training:
             self.model.calibrate(mean, momentum=0.01)
         alpha = torch.rand(len(latent), 1, device=latent.device)
-        # α = 0 is also asked at every state, not only where a draw of α happens to be small: z = 0 must
-        # stop the arm everywhere. One decoder pass over the batch, its scaled copy and its zero-input
-        # copy (tiny MLPs cost per call, not per row).
-        decoded = self.model.decode(
+        # One network pass over the batch, its scaled copy and its zero-input copy f(0, s) (tiny MLPs
+        # cost per call, not per row): z = 0 must stop the arm at every state, not only where a draw of
+        # α happens to be small.
+        decoded = self.model.network(
             torch.cat([latent, alpha * latent, torch.zeros_like(latent)]), torch.cat([state, state, state])
         )
         reconstruction, scaled, stopped = decoded.chunk(3)
-        recon_loss = nn.functional.mse_loss(reconstruction, action)
         zero = self.model.zero_action
-        proportional_loss = nn.functional.mse_loss(
-            scaled, alpha * action + (1 - alpha) * zero
-        ) + self.config.zero_input_weight * nn.functional.mse_loss(stopped, zero.expand_as(stopped))
+        if self.config.exact_zero_input:
+            # φ(z, s) = f(z, s) − f(0, s) + a₀ is exact at z = 0: only the α·z part of the term remains.
+            reconstruction, scaled = reconstruction - stopped + zero, scaled - stopped + zero
+            zero_input_loss = torch.zeros((), device=action.device)
+        else:
+            zero_input_loss = nn.functional.mse_loss(stopped, zero.expand_as(stopped))
+        recon_loss = nn.functional.mse_loss(reconstruction, action)
+        proportional_loss = (
+            nn.functional.mse_loss(scaled, alpha * action + (1 - alpha) * zero)
+            + self.config.zero_input_weight * zero_input_loss
+        )
         loss = recon_loss + self.config.proportional_weight * proportional_loss
         terms = {"recon_loss": recon_loss, "proportional_loss": proportional_loss}
         if log_var is not None:
