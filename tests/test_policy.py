@@ -51,9 +51,9 @@ def test_every_model_trains_and_decodes(model):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
-    """Without `exact_zero_input`, a decoder that outputs `b` everywhere, on demonstrations that all stand still (a = a₀): the scaled
-    copy and the zero-input copy each miss a₀ by ‖b − a₀‖², so the term is (1 + zero_input_weight)
-    times that."""
+    """Without `exact_zero_input`, a decoder that outputs `b` everywhere, on demonstrations that all
+    stand still (a = a₀): the scaled copy and the zero-input copy each miss a₀ by ‖b − a₀‖², so the
+    term is (1 + zero_input_weight) times that."""
     config = make_config(model)
     config.zero_input_weight = 10.0
     config.exact_zero_input = False

@@ -53,24 +53,37 @@ def shoot(
     with `seed`. Leading dimensions of `starts`, `goals` and `horizons` (e.g. the members of an
     `EnsembleDecoder`) are kept: Adam acts per element, so each slice is searched independently.
     """
-    horizons = torch.as_tensor(horizons)
+    horizons = torch.as_tensor(horizons).expand(starts.shape[:-1])
     k_max = int(horizons.max())
-    # dt where the pair still acts, else 0 (the robot holds still), per step.
-    step_dt = (torch.arange(k_max) < horizons[..., None]).float()[..., None] * dt
     if init is None:
         generator = torch.Generator().manual_seed(seed)
         init = 0.1 * torch.randn(*starts.shape[:-1], k_max, decoder.latent_dim, generator=generator)
+    # Longest horizons first, so that at step k the pairs still acting are a prefix of the batch: the
+    # decoder runs on that prefix only (each pair's search is independent, so the order is immaterial).
+    order = torch.argsort(horizons, dim=-1, descending=True, stable=True)
+    horizons = horizons.take_along_dim(order, dim=-1)
+    starts, goals = (
+        starts.take_along_dim(order[..., None], dim=-2),
+        goals.take_along_dim(order[..., None], dim=-2),
+    )
+    init = init.take_along_dim(order[..., None, None], dim=-3)
+    acting = [int((horizons > k).sum(dim=-1).max()) for k in range(k_max)]
+    # dt where the pair still acts, else 0 (the robot holds still), per step.
+    step_dt = (torch.arange(k_max) < horizons[..., None]).float()[..., None] * dt
     u = init[..., :k_max, :].clone().requires_grad_()
     optimizer = torch.optim.Adam([u], lr=lr)
     best = torch.full(starts.shape[:-1], torch.inf)
     for _ in range(iterations + 1):
         latents = decoder.latent_range * torch.tanh(u)
-        q = starts
-        for k in range(k_max):
-            q = q + decoder(latents[..., k, :], q) * step_dt[..., k, :]
-        errors = error(q, goals)
+        q, finished = starts, []
+        for k, n in enumerate(acting):
+            if n < q.shape[-2]:
+                finished.append(q[..., n:, :])
+                q = q[..., :n, :]
+            q = q + decoder(latents[..., :n, k, :], q) * step_dt[..., :n, k, :]
+        errors = error(torch.cat([q, *reversed(finished)], dim=-2), goals)
         best = torch.minimum(best, errors.detach())
         optimizer.zero_grad()
         (errors**2).sum().backward()
         optimizer.step()
-    return best.numpy()
+    return best.take_along_dim(torch.argsort(order, dim=-1), dim=-1).numpy()

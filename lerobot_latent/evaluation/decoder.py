@@ -132,17 +132,31 @@ class FoldedDecoder(nn.Module):
     def forward(self, latent: Tensor, state: Tensor) -> Tensor:
         """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`."""
         latent = latent.clamp(-self.latent_range, self.latent_range)
+        linears = [m for m in self.layers.modules() if isinstance(m, nn.Linear)]
+        if len(linears) == 1:  # PCA
+            return torch.clamp(linears[0](latent), self.low, self.high)
+        first, *hidden, last = linears
         if not self.conditional:
-            action = self.layers(latent)
-        elif self.exact_zero_input:
-            inputs = torch.cat(
-                [torch.cat([latent, state], dim=-1), torch.cat([torch.zeros_like(latent), state], dim=-1)]
-            )
-            moved, resting = self.layers(inputs).chunk(2)
-            action = moved - resting + self.zero_command
+            return torch.clamp(last(self.hidden(first(latent), hidden)), self.low, self.high)
+        d = self.latent_dim
+        from_state = nn.functional.linear(state, first.weight[:, d:], first.bias)
+        moved = self.hidden(from_state + nn.functional.linear(latent, first.weight[:, :d]), hidden)
+        if self.exact_zero_input:
+            # f(z, q) − f(0, q) + zero command: the two passes share the first layer's state part, and
+            # the last (linear) layer runs once, on their difference.
+            resting = self.hidden(from_state, hidden)
+            action = nn.functional.linear(moved - resting, last.weight) + self.zero_command
         else:
-            action = self.layers(torch.cat([latent, state], dim=-1))
+            action = last(moved)
         return torch.clamp(action, self.low, self.high)
+
+    @staticmethod
+    def hidden(pre_activation: Tensor, layers: list[nn.Linear]) -> Tensor:
+        """tanh of the first layer's output, then the hidden `layers` each followed by tanh."""
+        x = torch.tanh(pre_activation)
+        for layer in layers:
+            x = torch.tanh(layer(x))
+        return x
 
 
 class EnsembleDecoder(nn.Module):

@@ -40,7 +40,9 @@ class TrainSettings:
     hidden_dim: int = 30
     num_layers: int = 3
     kl_weight: float = 0.01
+    proportional_weight: float = LatentActionConfig.proportional_weight
     zero_input_weight: float = LatentActionConfig.zero_input_weight
+    exact_zero_input: bool = LatentActionConfig.exact_zero_input
 
 
 @dataclass(frozen=True)
@@ -117,7 +119,9 @@ def train_job(job: Job, dataset: LeRobotDataset) -> list[TrainResult]:
         hidden_dim=job.train.hidden_dim,
         num_layers=job.train.num_layers,
         kl_weight=job.train.kl_weight,
+        proportional_weight=job.train.proportional_weight,
         zero_input_weight=job.train.zero_input_weight,
+        exact_zero_input=job.train.exact_zero_input,
     )
     steps, batch_size = job.train.steps, job.train.batch_size
     if job.ensemble:

@@ -63,8 +63,11 @@ class ReproduceConfig:
         hidden_dim: Hidden width of encoder and decoder, for every model.
         num_layers: Linear layers of encoder and decoder, for every model.
         kl_weight: KL weight of VAE and cVAE.
+        proportional_weight: Weight of the proportionality term, for every model (the policy's default;
+            0 with `exact_zero_input=false` is the paper's loss and decoder).
         zero_input_weight: Weight of the zero-input part of the proportionality term, for every model
-            (the policy's default).
+            (the policy's default; only with `exact_zero_input=false`).
+        exact_zero_input: Decode with f(z, s) − f(0, s) + a₀, for every model (the policy's default).
         control_pairs: (start, goal) pairs of the controllability search per model.
         control_iterations: Adam iterations of the controllability search.
         control_lr: Adam learning rate of the controllability search.
@@ -89,7 +92,9 @@ class ReproduceConfig:
     hidden_dim: int = 30
     num_layers: int = 3
     kl_weight: float = 0.01
+    proportional_weight: float = LatentActionConfig.proportional_weight
     zero_input_weight: float = LatentActionConfig.zero_input_weight
+    exact_zero_input: bool = LatentActionConfig.exact_zero_input
     control_pairs: int = 1000
     control_iterations: int = 100
     control_lr: float = 0.3
@@ -126,7 +131,7 @@ class ReproduceConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be at least 1, got {getattr(self, name)}.")
-        for name in ("kl_weight", "zero_input_weight"):
+        for name in ("kl_weight", "proportional_weight", "zero_input_weight"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"--{name} must be a finite non-negative number, got {getattr(self, name)}.")
 
@@ -177,7 +182,14 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
     PCA-relative results for the models it finished."""
     train = TrainSettings(
-        cfg.steps, cfg.batch_size, cfg.hidden_dim, cfg.num_layers, cfg.kl_weight, cfg.zero_input_weight
+        steps=cfg.steps,
+        batch_size=cfg.batch_size,
+        hidden_dim=cfg.hidden_dim,
+        num_layers=cfg.num_layers,
+        kl_weight=cfg.kl_weight,
+        proportional_weight=cfg.proportional_weight,
+        zero_input_weight=cfg.zero_input_weight,
+        exact_zero_input=cfg.exact_zero_input,
     )
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr

@@ -172,7 +172,9 @@ class LatentActionModel(nn.Module):
     def calibrate(self, latent: Tensor, momentum: float = 1.0) -> None:
         """Move `latent_scale` towards the `calibration_quantile` of |latent| per dimension, by `momentum`
         (1: set it from these latents; training tracks it batch by batch with a small momentum)."""
-        quantile = torch.quantile(latent.detach().abs(), self.config.calibration_quantile, dim=0)
+        magnitude, level = latent.detach().abs(), self.config.calibration_quantile
+        # The 1-quantile is the maximum: the same value without the sort (it runs at every training step).
+        quantile = magnitude.amax(dim=0) if level == 1 else torch.quantile(magnitude, level, dim=0)
         self.latent_scale.lerp_(quantile.clamp_min(1e-6), momentum)
 
 
