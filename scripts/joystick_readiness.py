@@ -12,6 +12,7 @@ defaults, and prints, on the trainer's held-out test episodes (the last measure 
   whichever is faster; target ≤ 5% of the median moving demonstrated speed) and the joint speed (rad/s)
   at z = 0;
 - the fraction of held-out demonstrations whose input lies within ±1 (target ≥ 99%);
+- the tool speed with the stick at 0.1 along each axis, relative to full deflection (10% if proportional);
 - at 25 states along the wave, whether the end-effector motion is monotone in z over 21 inputs in
   [−1, 1], the largest step relative to the average step (target ≤ 2), and the slope at zero relative
   to the overall slope.
@@ -28,7 +29,12 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type)
 from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, consistency_states, one_step
-from lerobot_latent.evaluation.joystick import proportionality, reachable_fraction, zero_input_measures
+from lerobot_latent.evaluation.joystick import (
+    proportionality,
+    reachable_fraction,
+    stick_tool_speed,
+    zero_input_measures,
+)
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
@@ -46,6 +52,9 @@ def main() -> None:
     parser.add_argument("--task", default="planar_sine", help="the --env.type whose dataset to record")
     parser.add_argument("--latent_dim", type=int, default=1)
     parser.add_argument("--zero_input_weight", type=float, default=None, help="default: the config's")
+    parser.add_argument(
+        "--exact_zero_input", choices=["true", "false"], default=None, help="default: the config's"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     root = Path(args.root)
@@ -57,6 +66,8 @@ def main() -> None:
     config = LatentActionConfig(model=args.model, latent_dim=args.latent_dim)
     if args.zero_input_weight is not None:
         config.zero_input_weight = args.zero_input_weight
+    if args.exact_zero_input is not None:
+        config.exact_zero_input = args.exact_zero_input == "true"
     result = train_latent_policy(config, dataset, seed=args.seed)
     env = env_cfg.make_env().unwrapped
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
@@ -79,6 +90,11 @@ def main() -> None:
     )
     reachable = reachable_fraction(result.policy, normalized[OBS_STATE], normalized[ACTION])
     print(f"  held-out demonstrations within ±1: {reachable:.1%}")
+    small, full = (stick_tool_speed(decoder, env, states, deflection, env.dt) for deflection in (0.1, 1.0))
+    print(
+        f"  tool speed with the stick at 0.1 along each axis: {small * 1e3:.1f} mm/s, {small / full:.1%} "
+        f"of its {full * 1e3:.1f} mm/s at full deflection (proportional: 10%)"
+    )
     if args.task != "planar_sine":
         return
     task = TASKS["planar_sine"]

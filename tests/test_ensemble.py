@@ -80,11 +80,15 @@ def test_ensemble_controllability_equals_each_model_searched_alone(sine_dataset)
         torch.testing.assert_close(batched[e], decoder(latent[e], state[e]), rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("model", ["pca", "ae", "vae", "cae", "cvae"])
-def test_folded_decoder_is_the_decoder(sine_dataset, model):
+@pytest.mark.parametrize(
+    "model,exact",
+    [("pca", True), ("ae", True), ("vae", True), ("cae", True), ("cvae", True), ("cvae", False)],
+)
+def test_folded_decoder_is_the_decoder(sine_dataset, model, exact):
     task = TASKS["planar_sine"]
     env = task.env_config().make_env().unwrapped
-    result = train_latent_policy(LatentActionConfig(model=model), sine_dataset, STEPS, BATCH, seed=0)
+    config = LatentActionConfig(model=model, exact_zero_input=exact)
+    result = train_latent_policy(config, sine_dataset, STEPS, BATCH, seed=0)
     result.policy.model.latent_rotation.fill_(-1.0)  # as an alignment may flip an axis
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
     states = load_columns(sine_dataset, [OBS_STATE])[OBS_STATE][:50]

@@ -12,6 +12,7 @@ from lerobot_latent.evaluation.joystick import (
     moving_frames,
     proportionality,
     reachable_fraction,
+    stick_tool_speed,
     zero_input_measures,
     zero_input_ratio,
     zero_input_speeds,
@@ -47,8 +48,8 @@ def test_zero_input_stops_and_full_deflection_covers_the_demonstrations(sine_dat
 
 
 def test_without_the_proportional_term_zero_input_moves_the_arm(sine_dataset, columns):
-    """The paper's loss alone: demonstrations never stand still, so nothing ties z = 0 to "stop"."""
-    result = _train(sine_dataset, "cvae", proportional_weight=0.0)
+    """The paper's loss and decoder: demonstrations never stand still, so nothing ties z = 0 to "stop"."""
+    result = _train(sine_dataset, "cvae", proportional_weight=0.0, exact_zero_input=False)
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, MAX_JOINT_VELOCITY)
     states, actions = columns[OBS_STATE].double().numpy(), columns[ACTION].double().numpy()
     assert zero_input_ratio(decoder, states[::10], actions) > 0.1
@@ -178,6 +179,20 @@ def test_zero_input_speeds_follow_the_arm_kinematics():
     )
     still = zero_input_speeds(_Line(lambda z: z), env, states, actions, np.zeros(5), env.dt)
     assert still["zero_tool_speed"] == 0.0 and still["zero_joint_speed"] == 0.0
+
+
+def test_stick_tool_speed_is_a_tenth_at_a_tenth_of_the_stick_for_a_line_only():
+    """A proportional decoder moves the tip at 0.1 deflection a tenth as fast as at full deflection; one
+    that jumps to half speed just outside zero moves it half as fast."""
+    env = PlanarSineEnvConfig().make_env().unwrapped
+    states = np.array([[0.3, 0.2, -0.1, 0.4, 0.1], [1.0, -0.5, -0.5, 0.2, 0.0]])
+
+    def speed(f, deflection):
+        return stick_tool_speed(_Line(f), env, states, deflection, env.dt)
+
+    assert speed(lambda z: z, 0.1) == pytest.approx(0.1 * speed(lambda z: z, 1.0), rel=1e-3)
+    jump = lambda z: torch.sign(z) * (0.5 + 0.5 * z.abs())  # noqa: E731
+    assert speed(jump, 0.1) == pytest.approx(0.55 * speed(jump, 1.0), rel=1e-3)
 
 
 def test_zero_input_measures_of_a_trained_model(sine_dataset, columns):

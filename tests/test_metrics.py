@@ -113,6 +113,25 @@ def test_shooting_reaches_a_goal_that_is_reachable_and_not_one_that_is_not():
     assert errors[1] == pytest.approx(0.4, abs=1e-3)
 
 
+def test_shooting_gives_each_pair_its_own_horizon_in_the_callers_order():
+    """Pairs are searched longest horizon first, the decoder only on the pairs still acting: each error
+    still belongs to its own pair. At most 0.1 per step, a pair with 3 steps ends 0.25 short of 0.55."""
+    weight = np.zeros((1, 5))
+    weight[0, 0] = 1.0
+    goals = torch.zeros(4, 5)
+    goals[:, 0] = torch.tensor([0.55, 0.55, 0.2, 0.55])
+    errors = shoot(
+        LinearDecoder(weight),
+        torch.zeros(4, 5),
+        goals,
+        np.array([3, 10, 3, 6]),
+        lambda q, g: joint_error(None, q, g),
+        0.1,
+        iterations=200,
+    )
+    np.testing.assert_allclose(errors, [0.25, 0.0, 0.0, 0.0], atol=1e-3)
+
+
 def test_sample_pairs_stay_in_one_episode_with_the_requested_gap():
     episodes = np.repeat(np.arange(4), 50)
     first, last = sample_pairs(episodes, 200, 5, 20, np.random.default_rng(0))

@@ -113,6 +113,21 @@ def zero_input_speeds(
     return result
 
 
+def stick_tool_speed(decoder: LatentDecoder, env, states: np.ndarray, deflection: float, dt: float) -> float:
+    """Mean tool speed (m/s, `motion_speeds`) at `states` with the stick deflected by `deflection` along
+    each of its axes in turn, both ways: at 0.1 it is a tenth of the full-deflection speed for a
+    proportional latent, far more with a jump near zero."""
+    speeds = []
+    for axis in range(decoder.latent_dim):
+        for sign in (-1.0, 1.0):
+            latent = torch.zeros(len(states), decoder.latent_dim)
+            latent[:, axis] = sign * deflection
+            with torch.no_grad():
+                actions = decoder(latent, torch.as_tensor(states, dtype=torch.float32)).double().numpy()
+            speeds.append(motion_speeds(env, states, actions, dt)[1].mean())
+    return float(np.mean(speeds))
+
+
 def stop_command(decoder: LatentDecoder) -> np.ndarray:
     """The decoder's stop command: zero clipped into its action limits."""
     return torch.clamp(torch.zeros_like(decoder.low), decoder.low, decoder.high).double().numpy()

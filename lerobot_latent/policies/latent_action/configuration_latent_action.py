@@ -63,16 +63,16 @@ class LatentActionConfig(PreTrainedConfig):
         kl_weight: Weight of KL(N(μ, σ) ‖ N(0, 1)) in the loss of `vae` and `cvae`; below 1 by default.
         proportional_weight: Weight of the proportionality term added to the paper's loss, for every
             model alike: the decoder must map a scaled latent α·z (α ~ U[0, 1]) to the scaled action
-            α·a, and z = 0 to the zero command at every training state, so zero input stops the arm
-            and smaller inputs move it proportionally slower (the paper's "scalable"). 0 gives the
-            paper's loss alone.
+            α·a (and, with `exact_zero_input=false`, z = 0 to the zero command at every training
+            state), so smaller inputs move the arm proportionally slower (the paper's "scalable"). 0
+            gives the paper's loss alone.
         zero_input_weight: Weight, inside the proportionality term, of its z = 0 part (the decoder
             must give the zero command at z = 0 at every training state) relative to its α·z part.
             Only with `exact_zero_input=false`: otherwise that part is zero by construction.
-        exact_zero_input: Decode with φ(z, s) − φ(0, s) + a₀ (a₀ the zero command), in training and on
-            every run-time path, so that zero input gives exactly the zero command at every state, for
-            every model alike. False: the network's φ itself, with z = 0 → a₀ only trained (the paper's
-            decoder when `proportional_weight` is 0 too).
+        exact_zero_input: Decode with f(z, s) − f(0, s) + a₀ for the decoder network f (a₀ the zero
+            command), in training and on every run-time path, so that zero input gives exactly the zero
+            command at every state, for every model alike. False: f itself, with z = 0 → a₀ only
+            trained (the paper's decoder when `proportional_weight` is 0 too).
         calibration_quantile: Full stick deflection reaches this quantile of the demonstrated latents'
             magnitudes (per latent dimension; tracked during training and stored in the checkpoint), so
             the whole demonstrated speed range is within the stick's range, for every model.
