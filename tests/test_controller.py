@@ -254,3 +254,24 @@ def test_gripper_action_index_is_checked(gripper_checkpoint):
     )
     with pytest.raises(ValueError, match="gripper_action_index"):
         config.validate_features()
+
+
+def test_a_checkpoint_saved_before_exact_zero_input_decodes_with_its_network(cae_checkpoint, tmp_path):
+    """config.json without `exact_zero_input` (saved by an earlier version): both paths use f itself."""
+    import shutil
+
+    old = shutil.copytree(cae_checkpoint, tmp_path / "old")
+    config = json.loads((old / "config.json").read_text())
+    del config["exact_zero_input"]
+    (old / "config.json").write_text(json.dumps(config))
+    assert load_checkpoint(cae_checkpoint).policy.config.exact_zero_input
+    checkpoint = load_checkpoint(old)
+    assert not checkpoint.policy.config.exact_zero_input
+    fast = LatentController.from_checkpoint(checkpoint)
+    batch = checkpoint.preprocessor(
+        {"observation.state": torch.tensor(Q, dtype=torch.float32), "observation.latent": torch.tensor([0.3])}
+    )
+    expected = checkpoint.postprocessor(checkpoint.policy.select_action(batch))[0].numpy()
+    np.testing.assert_allclose(fast.step(np.array([0.3]), Q), expected, atol=1e-5)
+    fast.deadband = 0.0
+    assert np.abs(fast.step(np.zeros(1), Q)).max() > 1e-6  # f(0, q): not the stop command by construction

@@ -119,7 +119,7 @@ def test_shooting_gives_each_pair_its_own_horizon_in_the_callers_order():
     weight = np.zeros((1, 5))
     weight[0, 0] = 1.0
     goals = torch.zeros(4, 5)
-    goals[:, 0] = torch.tensor([0.55, 0.55, 0.2, 0.55])
+    goals[:, 0] = torch.tensor([0.55, 0.55, 0.2, 0.4])
     errors = shoot(
         LinearDecoder(weight),
         torch.zeros(4, 5),

@@ -124,9 +124,7 @@ class LatentController:
             self._output_layer = (w_out, b_out + zero_command - self._network(np.zeros(latent_dim)))
         if self._zero_command is not None:
             (w0, b0), *rest = self._hidden_layers
-            self._paired_layers = [(w0[:, :latent_dim], w0[:, latent_dim:], b0)] + [
-                (w.T.copy(), b) for w, b in rest
-            ]
+            self._paired_layers = [(w0[:, :latent_dim].copy(), w0[:, latent_dim:].copy(), b0), *rest]
 
     def _fold(self, weights, conditional, state_scale, state_offset, action_scale, action_offset, transform):
         """Fold normalization (and the joystick alignment) into the first and last linear layers."""
@@ -255,19 +253,25 @@ class LatentController:
         return command
 
     def _exact_decode(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """f(x, q) − f(0, q) + zero command: both rows through one pass, sharing the first layer's q part."""
+        """f(x, q) − f(0, q) + zero command: the two passes share the first layer's q part, and the
+        last layer runs once, on their difference (two matrix-vector products per hidden layer are
+        faster here than one product with a two-column matrix)."""
         (w_latent, w_state, b0), *rest = self._paired_layers
-        h = w_state.dot(q)
-        h += b0
-        pair = np.empty((2, len(h)))
-        np.add(w_latent.dot(x), h, out=pair[0])
-        pair[1] = h
-        np.tanh(pair, out=pair)
-        for w_t, b in rest:
-            pair = pair.dot(w_t)
-            pair += b
-            np.tanh(pair, out=pair)
-        command = self._output_layer[0].dot(pair[0] - pair[1])
+        resting = w_state.dot(q)
+        resting += b0
+        moved = w_latent.dot(x)
+        moved += resting
+        np.tanh(moved, out=moved)
+        np.tanh(resting, out=resting)
+        for w, b in rest:
+            moved = w.dot(moved)
+            moved += b
+            np.tanh(moved, out=moved)
+            resting = w.dot(resting)
+            resting += b
+            np.tanh(resting, out=resting)
+        moved -= resting
+        command = self._output_layer[0].dot(moved)
         command += self._zero_command
         return command
 

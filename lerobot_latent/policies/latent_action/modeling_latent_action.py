@@ -18,11 +18,14 @@ action entry.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from huggingface_hub import ModelCard
+from huggingface_hub import ModelCard, hf_hub_download
+from huggingface_hub.constants import CONFIG_NAME
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.processor import NormalizerProcessorStep
 from lerobot.utils.constants import ACTION
@@ -196,6 +199,17 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             if config.gripper_action_index is not None:
                 self.model.gripper_affine.copy_(gripper_affine(config, dataset_stats))
         self._gripper_state: np.ndarray | None = None
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, **kwargs):
+        """LeRobot's `from_pretrained`; a checkpoint saved before `exact_zero_input` existed (its
+        config.json lacks the field) decodes as it was trained: with the network itself."""
+        policy = super().from_pretrained(pretrained_name_or_path, **kwargs)
+        if "exact_zero_input" not in saved_config(pretrained_name_or_path, kwargs):
+            policy.config.exact_zero_input = False
+            for parameter in policy.model.decoder.parameters():
+                parameter.requires_grad_(True)
+        return policy
 
     def generate_model_card(
         self, dataset_repo_id: str, model_type: str, license: str | None, tags: list[str] | None
@@ -388,6 +402,17 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """A chunk of one action, `(B, 1, action_dim)`."""
         return self.select_action(batch).unsqueeze(1)
+
+
+def saved_config(pretrained_name_or_path, kwargs: dict) -> dict:
+    """The fields of a checkpoint's saved config.json (a local folder or a Hub repo id), as saved."""
+    path = Path(pretrained_name_or_path)
+    if not path.is_dir():
+        download = {
+            key: kwargs[key] for key in ("revision", "cache_dir", "force_download", "token") if key in kwargs
+        }
+        path = Path(hf_hub_download(str(pretrained_name_or_path), CONFIG_NAME, **download)).parent
+    return json.loads((path / CONFIG_NAME).read_text())
 
 
 def gripper_affine(config: LatentActionConfig, dataset_stats: dict) -> Tensor:
