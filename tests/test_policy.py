@@ -8,6 +8,7 @@ from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
+from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 
 STATE, ACTION, LATENT = "observation.state", "action", "observation.latent"
 
@@ -49,6 +50,15 @@ def test_every_model_trains_and_decodes(model):
     assert action.shape == (4, 5)
 
 
+def output_constant(policy: LatentActionPolicy) -> torch.nn.Linear:
+    """Make the decoder network output the constant b = (0.1, −0.2, 0.3, 0, 0.5); its output layer."""
+    last = linear_layers(policy.model.decoder)[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.1, -0.2, 0.3, 0.0, 0.5]))
+    return last
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
     """Without `exact_zero_input`, a decoder that outputs `b` everywhere, on demonstrations that all
@@ -58,10 +68,7 @@ def test_the_proportional_term_asks_for_the_stop_command_at_zero_input(model):
     config.zero_input_weight = 10.0
     config.exact_zero_input = False
     policy = LatentActionPolicy(config, dataset_stats=make_stats())
-    last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
-    with torch.no_grad():
-        last.weight.zero_()
-        last.bias.copy_(torch.tensor([0.1, -0.2, 0.3, 0.0, 0.5]))
+    last = output_constant(policy)
     stop = policy.model.zero_action
     _, info = policy.forward({STATE: torch.randn(16, 5), ACTION: stop.expand(16, 5).clone()})
     expected = torch.mean((last.bias - stop) ** 2).item()
@@ -89,10 +96,7 @@ def test_exact_zero_input_is_trained_through(model):
     """The loss sees φ = f − f(0, s) + a₀: a network with a constant output decodes every latent to a₀,
     so on demonstrations that all stand still both terms are zero, whatever the constant."""
     policy = LatentActionPolicy(make_config(model), dataset_stats=make_stats())
-    last = [m for m in policy.model.decoder.modules() if isinstance(m, torch.nn.Linear)][-1]
-    with torch.no_grad():
-        last.weight.zero_()
-        last.bias.copy_(torch.tensor([0.1, -0.2, 0.3, 0.0, 0.5]))
+    output_constant(policy)
     stop = policy.model.zero_action
     _, info = policy.forward({STATE: torch.randn(16, 5), ACTION: stop.expand(16, 5).clone()})
     assert info["recon_loss"] == pytest.approx(0.0, abs=1e-12)

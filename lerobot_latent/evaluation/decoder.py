@@ -11,6 +11,7 @@ from lerobot.utils.constants import OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
 from lerobot_latent.training.trainer import unnormalize_action
 
@@ -102,7 +103,7 @@ class FoldedDecoder(nn.Module):
         self.conditional = model.config.is_conditional
         self.exact_zero_input = model.config.exact_zero_input
         self.layers = copy.deepcopy(model.decoder)
-        linears = [m for m in self.layers.modules() if isinstance(m, nn.Linear)]
+        linears = linear_layers(self.layers)
         with torch.no_grad():
             # Row form: the model's input is x @ T + c for x = [stick, state] (or the stick alone).
             latent_map = model.latent_rotation.T.double() * model.latent_scale.double()[None, :]
@@ -132,7 +133,7 @@ class FoldedDecoder(nn.Module):
     def forward(self, latent: Tensor, state: Tensor) -> Tensor:
         """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`."""
         latent = latent.clamp(-self.latent_range, self.latent_range)
-        linears = [m for m in self.layers.modules() if isinstance(m, nn.Linear)]
+        linears = linear_layers(self.layers)
         if len(linears) == 1:  # PCA
             return torch.clamp(linears[0](latent), self.low, self.high)
         first, *hidden, last = linears

@@ -16,8 +16,8 @@ import numpy as np
 import torch
 from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
-from torch import nn
 
+from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
 from lerobot_latent.teleop.checkpoint import LatentCheckpoint, load_checkpoint
 
@@ -164,7 +164,7 @@ class LatentController:
             if axis_transform.shape != (d, d):
                 raise ValueError(f"axis_transform must have shape {(d, d)}, got {axis_transform.shape}.")
             stick_to_latent = stick_to_latent @ axis_transform
-        layers = [m for m in policy.model.decoder.modules() if isinstance(m, nn.Linear)]
+        layers = linear_layers(policy.model.decoder)
         weights = [(m.weight.detach().double().numpy(), m.bias.detach().double().numpy()) for m in layers]
         normalizer = _find_step(checkpoint.preprocessor, NormalizerProcessorStep)
         scales, offsets = [], []

@@ -60,6 +60,11 @@ def as_rows(value: Any, key: str, width: int, dtype: torch.dtype) -> Tensor:
     return rows
 
 
+def linear_layers(module: nn.Module) -> list[nn.Linear]:
+    """The linear layers of `module` in order (a decoder's: first to output layer)."""
+    return [m for m in module.modules() if isinstance(m, nn.Linear)]
+
+
 def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> nn.Sequential:
     """`num_layers` linear layers with tanh between them (the paper's encoder/decoder shape)."""
     dims = [in_dim] + [hidden_dim] * (num_layers - 1) + [out_dim]
@@ -118,7 +123,7 @@ class LatentActionModel(nn.Module):
         if config.exact_zero_input:
             # f(z, s) − f(0, s) cancels the output bias: held at zero rather than left to drift on the
             # rounding noise of its (exactly cancelling) gradients.
-            output_bias = [m for m in self.decoder.modules() if isinstance(m, nn.Linear)][-1].bias
+            output_bias = linear_layers(self.decoder)[-1].bias
             nn.init.zeros_(output_bias)
             output_bias.requires_grad_(False)
         # Deterministic latents are standardized so that training sees the same latent scale for every
