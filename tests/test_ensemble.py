@@ -26,8 +26,10 @@ def test_an_ensemble_of_one_seed_reproduces_the_single_run(sine_dataset, model):
     [member] = train_latent_ensemble(LatentActionConfig(model=model), sine_dataset, [3], STEPS, BATCH)
     expected, got = states_of(single.policy), states_of(member.policy)
     assert expected.keys() == got.keys()
-    for name in expected:  # parameters, latent scale norm, calibration: all of them
-        torch.testing.assert_close(got[name], expected[name], rtol=1e-5, atol=1e-6, msg=name)
+    # Parameters, latent scale norm, calibration: all of them, to float32 rounding (batched and single
+    # matrix products round differently, and Adam's normalized steps carry that into the weights).
+    for name in expected:
+        torch.testing.assert_close(got[name], expected[name], rtol=1e-5, atol=1e-5, msg=name)
     assert member.metrics["test_mse"] == pytest.approx(single.metrics["test_mse"], rel=1e-4)
     assert member.metrics["n_test"] == single.metrics["n_test"]
 

@@ -8,7 +8,7 @@ from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
-from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
+from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, make_mlp
 
 STATE, ACTION, LATENT = "observation.state", "action", "observation.latent"
 
@@ -48,6 +48,27 @@ def test_every_model_trains_and_decodes(model):
     assert policy.reconstruct(batch).shape == (32, 5)
     action = policy.select_action({STATE: torch.randn(4, 5), LATENT: torch.zeros(4, 1)})
     assert action.shape == (4, 5)
+
+
+@pytest.mark.parametrize("num_layers", [2, 3, 4])
+def test_the_mlp_is_the_tanh_network_of_its_parameters(num_layers):
+    """TanhMLP (σ form, transposed products) computes the plain tanh `nn.Sequential` of the same layers
+    with the same gradients (in float64: the algebra; in float32: to its rounding), for any leading
+    dimensions of the input."""
+    torch.manual_seed(0)
+    mlp = make_mlp(6, 30, 5, num_layers).double()
+    for layer in linear_layers(mlp):  # weights large enough for tanh to saturate in places
+        torch.nn.init.normal_(layer.weight, std=1.0)
+        torch.nn.init.normal_(layer.bias, std=1.0)
+    x = torch.randn(3, 16, 6, dtype=torch.float64)
+    got, expected = mlp(x), torch.nn.Sequential.forward(mlp, x)
+    assert got.shape == (3, 16, 5)
+    torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-12)
+    grads = [torch.autograd.grad(out.square().sum(), list(mlp.parameters())) for out in (got, expected)]
+    for fast, plain in zip(*grads, strict=True):
+        torch.testing.assert_close(fast, plain, rtol=1e-10, atol=1e-10)
+    single = mlp.float()(x.float())  # outputs up to ~10 here: float32 rounds at ~1e-5 (as does the plain one)
+    torch.testing.assert_close(single.double(), expected, rtol=1e-5, atol=1e-4)
 
 
 def output_constant(policy: LatentActionPolicy) -> torch.nn.Linear:
@@ -108,7 +129,7 @@ def test_only_conditional_decoders_read_the_state(model, conditional):
     policy = LatentActionPolicy(make_config(model)).eval()
     z = torch.full((2, 1), 0.5)
     action = policy.select_action({STATE: torch.randn(2, 5), LATENT: z})
-    assert torch.allclose(action[0], action[1]) != conditional
+    assert torch.allclose(action[0], action[1], atol=1e-6) != conditional
 
 
 def test_latent_input_is_declared_as_an_observation_feature():

@@ -11,7 +11,7 @@ from lerobot.utils.constants import OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_latent.policies.latent_action import LatentActionPolicy
-from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
+from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, logistic_input
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
 from lerobot_latent.training.trainer import unnormalize_action
 
@@ -89,7 +89,8 @@ class FoldedDecoder(nn.Module):
     The stick → latent map (rotation, calibration) and the state normalization are affine, and so is the
     action unnormalization; only the stick's clipping to `±latent_range` and the action limits remain.
     With `exact_zero_input`, the network's output at zero stick is subtracted as in
-    `LatentActionModel.decode` (folded into the last bias for the state-blind models).
+    `LatentActionModel.decode` (folded into the last bias for the state-blind models). The hidden
+    activations are σ(2a) in place of tanh(a), their factors folded into the weights as in `TanhMLP`.
 
     Args:
         decoder: The decoder to fold (not modified).
@@ -102,8 +103,8 @@ class FoldedDecoder(nn.Module):
         self.latent_range = decoder.latent_range
         self.conditional = model.config.is_conditional
         self.exact_zero_input = model.config.exact_zero_input
-        self.layers = copy.deepcopy(model.decoder)
-        linears = linear_layers(self.layers)
+        layers = copy.deepcopy(model.decoder)
+        linears = linear_layers(layers)
         with torch.no_grad():
             # Row form: the model's input is x @ T + c for x = [stick, state] (or the stick alone).
             latent_map = model.latent_rotation.T.double() * model.latent_scale.double()[None, :]
@@ -123,40 +124,55 @@ class FoldedDecoder(nn.Module):
             # The zero command in action units: what zero stick decodes to with `exact_zero_input`.
             zero_command = (model.zero_action.double() * scale + offset).float()
             if self.exact_zero_input and not self.conditional:
-                last.bias.add_(zero_command - self.layers(torch.zeros(1, self.latent_dim))[0])
-        for parameter in self.layers.parameters():
+                last.bias.add_(zero_command - layers(torch.zeros(1, self.latent_dim))[0])
+            for i, layer in enumerate(linears):
+                weight, bias = logistic_input(layer, follows_hidden=i > 0)
+                factor = 2.0 if i < len(linears) - 1 else 1.0  # a hidden layer's output feeds σ(2a)
+                layer.weight.copy_(factor * weight)
+                layer.bias.copy_(factor * bias)
+        self.linears = nn.ModuleList(linears)
+        for parameter in self.linears.parameters():
             parameter.requires_grad_(False)
         self.register_buffer("zero_command", zero_command)
         self.register_buffer("low", decoder.low.clone())
         self.register_buffer("high", decoder.high.clone())
 
     def forward(self, latent: Tensor, state: Tensor) -> Tensor:
-        """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`."""
-        latent = latent.clamp(-self.latent_range, self.latent_range)
-        linears = linear_layers(self.layers)
-        if len(linears) == 1:  # PCA
-            return torch.clamp(linears[0](latent), self.low, self.high)
-        first, *hidden, last = linears
+        """Joint velocities for stick inputs `(B, d)` at states `(B, n)`, as `LatentDecoder.forward`.
+
+        Computed on the transposed inputs (one column per row, as in `TanhMLP`), returned as `(B, a)`.
+        """
+        latent = latent.clamp(-self.latent_range, self.latent_range).mT
+        if len(self.linears) == 1:  # PCA
+            return self.clamped(self.affine(self.linears[0], latent))
+        first, *hidden, last = self.linears
         if not self.conditional:
-            return torch.clamp(last(self.hidden(first(latent), hidden)), self.low, self.high)
+            return self.clamped(self.affine(last, self.hidden(self.affine(first, latent), hidden)))
         d = self.latent_dim
-        from_state = nn.functional.linear(state, first.weight[:, d:], first.bias)
-        moved = self.hidden(from_state + nn.functional.linear(latent, first.weight[:, :d]), hidden)
+        from_state = torch.addmm(first.bias[:, None], first.weight[:, d:], state.mT)
+        moved = self.hidden(torch.addmm(from_state, first.weight[:, :d], latent), hidden)
         if self.exact_zero_input:
             # f(z, q) − f(0, q) + zero command: the two passes share the first layer's state part, and
             # the last (linear) layer runs once, on their difference.
             resting = self.hidden(from_state, hidden)
-            action = nn.functional.linear(moved - resting, last.weight) + self.zero_command
-        else:
-            action = last(moved)
-        return torch.clamp(action, self.low, self.high)
+            return self.clamped(torch.addmm(self.zero_command[:, None], last.weight, moved - resting))
+        return self.clamped(self.affine(last, moved))
+
+    def clamped(self, action: Tensor) -> Tensor:
+        """Transposed actions `(a, B)` back as rows `(B, a)`, clamped into the limits."""
+        return torch.clamp(action.mT, self.low, self.high)
 
     @staticmethod
-    def hidden(pre_activation: Tensor, layers: list[nn.Linear]) -> Tensor:
-        """tanh of the first layer's output, then the hidden `layers` each followed by tanh."""
-        x = torch.tanh(pre_activation)
+    def affine(layer: nn.Linear, columns: Tensor) -> Tensor:
+        """`layer` applied to the columns of `columns`."""
+        return torch.addmm(layer.bias[:, None], layer.weight, columns)
+
+    @classmethod
+    def hidden(cls, pre_activation: Tensor, layers: list[nn.Linear]) -> Tensor:
+        """σ of the first layer's output, then the hidden `layers` each followed by σ (on columns)."""
+        x = torch.sigmoid(pre_activation)
         for layer in layers:
-            x = torch.tanh(layer(x))
+            x = torch.sigmoid(cls.affine(layer, x))
         return x
 
 

@@ -27,6 +27,7 @@ from tqdm import tqdm
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 from lerobot_latent.training.trainer import (
     TrainResult,
+    build_optimizer,
     check_batch_size,
     prepare_training,
     train_latent_policy,
@@ -50,7 +51,7 @@ def fit_ensemble(
         policy.train()
     params, buffers = stack_module_state(policies)
     template = copy.deepcopy(policies[0]).to("meta")
-    optimizer = config.get_optimizer_preset().build(list(params.values()))
+    optimizer = build_optimizer(config, list(params.values()))
     scheduler = config.get_scheduler_preset().build(optimizer, steps)
     keys = list(batches[0])
     sizes = [next(iter(batch.values())).shape[0] for batch in batches]

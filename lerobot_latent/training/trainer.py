@@ -74,11 +74,20 @@ def reconstruction_mse(
     return float(torch.mean((reconstruction - raw_action) ** 2))
 
 
+def build_optimizer(config: LatentActionConfig, params) -> torch.optim.Adam:
+    """The config's Adam preset, run by PyTorch's fused kernel: the same update rule in one kernel per
+    parameter instead of a dozen small operations (LeRobot's `AdamConfig.build` has no such option)."""
+    preset = config.get_optimizer_preset()
+    return torch.optim.Adam(
+        params, lr=preset.lr, betas=preset.betas, eps=preset.eps, weight_decay=preset.weight_decay, fused=True
+    )
+
+
 def fit(
     policy: LatentActionPolicy, batch: dict[str, Tensor], steps: int, batch_size: int, progress: bool = True
 ) -> None:
     """Minimize the policy's loss with its optimizer and scheduler presets (Adam, lr 1e-2, cosine)."""
-    optimizer = policy.config.get_optimizer_preset().build(policy.get_optim_params())
+    optimizer = build_optimizer(policy.config, policy.get_optim_params())
     scheduler = policy.config.get_scheduler_preset().build(optimizer, steps)
     n = next(iter(batch.values())).shape[0]
     policy.train()

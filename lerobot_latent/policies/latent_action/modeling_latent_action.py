@@ -65,7 +65,38 @@ def linear_layers(module: nn.Module) -> list[nn.Linear]:
     return [m for m in module.modules() if isinstance(m, nn.Linear)]
 
 
-def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> nn.Sequential:
+class TanhMLP(nn.Sequential):
+    """Linear layers with tanh between them, computed the fast way on the CPU; the same function of the
+    same parameters as the plain `nn.Sequential` (to float32 rounding).
+
+    - tanh(a) = 2σ(2a) − 1, and the factors fold into the weights: the layer after a hidden one sees
+      W·tanh(a) + b = 2W·σ(2a) + (b − W·1). Each hidden activation is then one σ, which PyTorch
+      vectorizes on the CPU; its tanh is several times slower.
+    - The rows are the columns of the products (W·xᵀ): the long side of every matrix product is the
+      batch, not a feature dimension as small as the action's.
+
+    `scripts/bench_train.py --layers=true` times both against `nn.Sequential`. The `nn.Tanh` children
+    document the architecture and keep the plain `nn.Sequential`'s layout (and checkpoint keys).
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        *hidden, last = linear_layers(self)
+        rows = x.reshape(-1, x.shape[-1]).mT
+        for i, layer in enumerate(hidden):
+            weight, bias = logistic_input(layer, follows_hidden=i > 0)
+            rows = torch.sigmoid(torch.addmm(2 * bias[:, None], 2 * weight, rows))
+        weight, bias = logistic_input(last, follows_hidden=bool(hidden))
+        return torch.addmm(bias[:, None], weight, rows).mT.reshape(*x.shape[:-1], -1)
+
+
+def logistic_input(layer: nn.Linear, follows_hidden: bool) -> tuple[Tensor, Tensor]:
+    """`layer`'s weight and bias acting on σ(2a) instead of tanh(a) when it follows a hidden layer."""
+    if not follows_hidden:
+        return layer.weight, layer.bias
+    return 2 * layer.weight, layer.bias - layer.weight.sum(dim=1)
+
+
+def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> TanhMLP:
     """`num_layers` linear layers with tanh between them (the paper's encoder/decoder shape)."""
     dims = [in_dim] + [hidden_dim] * (num_layers - 1) + [out_dim]
     layers: list[nn.Module] = []
@@ -73,7 +104,7 @@ def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> nn.
         layers.append(nn.Linear(d_in, d_out))
         if i < num_layers - 1:
             layers.append(nn.Tanh())
-    return nn.Sequential(*layers)
+    return TanhMLP(*layers)
 
 
 class LatentScaleNorm(nn.Module):
