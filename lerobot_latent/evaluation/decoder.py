@@ -126,10 +126,10 @@ class FoldedDecoder(nn.Module):
             if self.exact_zero_input and not self.conditional:
                 last.bias.add_(zero_command - layers(torch.zeros(1, self.latent_dim))[0])
             for i, layer in enumerate(linears):
-                weight, bias = logistic_input(layer, follows_hidden=i > 0)
-                factor = 2.0 if i < len(linears) - 1 else 1.0  # a hidden layer's output feeds σ(2a)
-                layer.weight.copy_(factor * weight)
-                layer.bias.copy_(factor * bias)
+                factor, bias = logistic_input(layer, follows_hidden=i > 0)
+                output = 2.0 if i < len(linears) - 1 else 1.0  # a hidden layer's output feeds σ(2a)
+                layer.bias.copy_(output * bias)
+                layer.weight.mul_(output * factor)
         self.linears = nn.ModuleList(linears)
         for parameter in self.linears.parameters():
             parameter.requires_grad_(False)

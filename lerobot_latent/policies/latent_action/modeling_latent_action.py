@@ -75,7 +75,7 @@ class TanhMLP(nn.Sequential):
     - The rows are the columns of the products (W·xᵀ): the long side of every matrix product is the
       batch, not a feature dimension as small as the action's.
 
-    `scripts/bench_train.py --layers=true` times both against `nn.Sequential`. The `nn.Tanh` children
+    `scripts/bench_layers.py` times a training step against `nn.Sequential`. The `nn.Tanh` children
     document the architecture and keep the plain `nn.Sequential`'s layout (and checkpoint keys).
     """
 
@@ -83,17 +83,19 @@ class TanhMLP(nn.Sequential):
         *hidden, last = linear_layers(self)
         rows = x.reshape(-1, x.shape[-1]).mT
         for i, layer in enumerate(hidden):
-            weight, bias = logistic_input(layer, follows_hidden=i > 0)
-            rows = torch.sigmoid(torch.addmm(2 * bias[:, None], 2 * weight, rows))
-        weight, bias = logistic_input(last, follows_hidden=bool(hidden))
-        return torch.addmm(bias[:, None], weight, rows).mT.reshape(*x.shape[:-1], -1)
+            factor, bias = logistic_input(layer, follows_hidden=i > 0)
+            # σ(2a) of this layer's output a (the factors are addmm's alpha and beta)
+            rows = torch.sigmoid(torch.addmm(bias[:, None], layer.weight, rows, beta=2, alpha=2 * factor))
+        factor, bias = logistic_input(last, follows_hidden=bool(hidden))
+        return torch.addmm(bias[:, None], last.weight, rows, alpha=factor).mT.reshape(*x.shape[:-1], -1)
 
 
-def logistic_input(layer: nn.Linear, follows_hidden: bool) -> tuple[Tensor, Tensor]:
-    """`layer`'s weight and bias acting on σ(2a) instead of tanh(a) when it follows a hidden layer."""
+def logistic_input(layer: nn.Linear, follows_hidden: bool) -> tuple[float, Tensor]:
+    """The factor on `layer`'s weight and its bias when its input is σ(2a) in place of tanh(a),
+    W·tanh(a) + b = 2W·σ(2a) + (b − W·1); 1 and its own bias when it follows no hidden layer."""
     if not follows_hidden:
-        return layer.weight, layer.bias
-    return 2 * layer.weight, layer.bias - layer.weight.sum(dim=1)
+        return 1.0, layer.bias
+    return 2.0, layer.bias - layer.weight.sum(dim=1)
 
 
 def make_mlp(in_dim: int, hidden_dim: int, out_dim: int, num_layers: int) -> TanhMLP:
