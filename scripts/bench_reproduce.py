@@ -5,13 +5,13 @@ same run and process.
 
 The job is the reproduction's own (`pipeline.run_job`): train every seed, then run every measure on its
 held-out test episodes, with the full run's settings (2,500 steps at batch 512, 1,000 control pairs) on
-a freshly recorded dataset of `--num_pairs` pairs. The full run's jobs hold 5 seeds (`--seeds_per_job`).
+a freshly recorded dataset of `--num_pairs` pairs. The full run's jobs hold 10 seeds (`--seeds_per_job`).
 One torch thread, as in the reproduction's workers.
 The machine's load average is printed at the start and at the end: on a shared machine, compare the two
 paths of one run, not runs.
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_reproduce.py --task=planar_reach \
-        --model=cvae --seeds=5
+        --model=cvae --seeds=10
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="planar_sine", choices=list(TASKS))
     parser.add_argument("--model", default="cvae", choices=[m for m in MODELS if m != "pca"])
-    parser.add_argument("--seeds", type=int, default=5, help="seeds of the job")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds of the job")
     parser.add_argument("--num_pairs", type=int, default=10_000, help="pairs recorded for the dataset")
     parser.add_argument("--steps", type=int, default=2500, help="training steps")
     args = parser.parse_args()

@@ -67,6 +67,7 @@ def test_the_mlp_is_the_tanh_network_of_its_parameters(num_layers):
     grads = [torch.autograd.grad(out.square().sum(), list(mlp.parameters())) for out in (got, expected)]
     for fast, plain in zip(*grads, strict=True):
         torch.testing.assert_close(fast, plain, rtol=1e-10, atol=1e-10)
+    assert mlp(x[:0]).shape == (0, 16, 5) and mlp(x[0, 0]).shape == (5,)
     single = mlp.float()(x.float())  # outputs up to ~10 here: float32 rounds at ~1e-5 (as does the plain one)
     torch.testing.assert_close(single.double(), expected, rtol=1e-5, atol=1e-4)
 

@@ -74,7 +74,8 @@ class ReproduceConfig:
         workers: Parallel processes (one torch thread each).
         seeds_per_job: Seeds of one (task, model) trained together as one batched ensemble in one process
             (the results per seed are the same in distribution as training them one by one; more seeds per
-            job train faster, fewer balance the workers better).
+            job train faster, fewer balance the workers better and lose less to an interruption). The
+            default, 10, trains every (task, model) as one job.
         quick: Smoke-test preset: 3 seeds, 3000 pairs, 1000 steps, 200 control pairs (flags set to
             non-default values win).
         overwrite: Delete an existing `output_dir` first.
@@ -99,7 +100,7 @@ class ReproduceConfig:
     control_iterations: int = 100
     control_lr: float = 0.3
     workers: int = 2
-    seeds_per_job: int = 5
+    seeds_per_job: int = 10
     quick: bool = False
     overwrite: bool = False
     resume: bool = False

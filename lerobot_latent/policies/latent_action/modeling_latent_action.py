@@ -87,7 +87,8 @@ class TanhMLP(nn.Sequential):
             # σ(2a) of this layer's output a (the factors are addmm's alpha and beta)
             rows = torch.sigmoid(torch.addmm(bias[:, None], layer.weight, rows, beta=2, alpha=2 * factor))
         factor, bias = logistic_input(last, follows_hidden=bool(hidden))
-        return torch.addmm(bias[:, None], last.weight, rows, alpha=factor).mT.reshape(*x.shape[:-1], -1)
+        out = torch.addmm(bias[:, None], last.weight, rows, alpha=factor).mT
+        return out.reshape(*x.shape[:-1], last.out_features)
 
 
 def logistic_input(layer: nn.Linear, follows_hidden: bool) -> tuple[float, Tensor]:
