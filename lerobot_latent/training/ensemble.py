@@ -7,8 +7,8 @@ on its own minibatch. Adam, the cosine schedule and the losses act per element, 
 the same update rule as a separately trained policy; what the members share is the random stream their
 minibatch indices, reparametrization noise and scaling factors α are drawn from (a member's draws are
 independent of the other members'). An ensemble of one seed draws exactly what `train_latent_policy`
-draws, so it reproduces it. The tiny MLPs cost per call rather than per row, so ten members train in
-about the time of three separate ones.
+draws, so it reproduces it (to float32 rounding: batched products round differently). The tiny MLPs
+cost per call rather than per row, so ten members train in about the time of three separate ones.
 """
 
 from __future__ import annotations
