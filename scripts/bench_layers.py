@@ -32,6 +32,8 @@ from lerobot_latent.policies.latent_action.modeling_latent_action import TanhMLP
 from lerobot_latent.training import ensemble
 
 MEMBERS, ROWS, BATCH, JOINTS = 5, 9000, 512, 5
+#: The new way, as imported (the plain way replaces both while it is timed).
+NEW_FORWARD, NEW_OPTIMIZER = TanhMLP.forward, ensemble.build_optimizer
 
 
 def ms_per_step(policies: list[LatentActionPolicy], batches: list[dict], steps: int, new: bool) -> float:
@@ -45,10 +47,8 @@ def ms_per_step(policies: list[LatentActionPolicy], batches: list[dict], steps: 
 
 
 def plain_optimizer(config: LatentActionConfig, params) -> torch.optim.Optimizer:
+    """LeRobot's preset Adam, as `AdamConfig.build` makes it (not fused)."""
     return config.get_optimizer_preset().build(params)
-
-
-NEW_FORWARD, NEW_OPTIMIZER = TanhMLP.forward, ensemble.build_optimizer
 
 
 def main() -> None:
@@ -59,6 +59,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=9, help="alternating rounds of both ways")
     parser.add_argument("--steps", type=int, default=200, help="training steps per round and way")
     args = parser.parse_args()
+    for name in ("rounds", "steps"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1, got {getattr(args, name)}.")
     torch.set_num_threads(1)
     torch.manual_seed(0)
     feature = PolicyFeature(type=FeatureType.STATE, shape=(JOINTS,))

@@ -1,6 +1,7 @@
 """`LatentController`: the real-time decode path and its safety rules."""
 
 import json
+import shutil
 import sys
 import threading
 
@@ -258,8 +259,6 @@ def test_gripper_action_index_is_checked(gripper_checkpoint):
 
 def test_a_checkpoint_saved_before_exact_zero_input_decodes_with_its_network(cae_checkpoint, tmp_path):
     """config.json without `exact_zero_input` (saved by an earlier version): both paths use f itself."""
-    import shutil
-
     old = shutil.copytree(cae_checkpoint, tmp_path / "old")
     config = json.loads((old / "config.json").read_text())
     del config["exact_zero_input"]
