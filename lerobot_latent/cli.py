@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from draccus.utils import ParsingError
+from draccus.utils import DecodingError, ParsingError
 
 T = TypeVar("T")
 
@@ -36,10 +36,11 @@ class InputMissingError(UsageError, FileNotFoundError):
 
 def config_error(error: ParsingError) -> Exception | None:
     """What to tell the user: the `ValueError` a config raised while draccus built it, or draccus' own
-    complaint (a missing or unknown field); `None` for any other failure (a bug keeps its traceback)."""
+    complaint (a missing or unknown field, a value of the wrong type: its message names the field);
+    `None` for any other failure (a bug keeps its traceback)."""
     while isinstance(error.__cause__, ParsingError):
         error = error.__cause__
-    if error.__cause__ is None:
+    if error.__cause__ is None or isinstance(error, DecodingError):
         return error
     return error.__cause__ if isinstance(error.__cause__, (ValueError, UsageError)) else None
 

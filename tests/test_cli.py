@@ -19,6 +19,11 @@ from lerobot_latent.cli import run_cli
         ),
         ("lerobot_latent.interfaces.make_interface", [], "Missing required field(s) `env`"),
         ("lerobot_latent.evaluation.reproduce", ["--zero_input_weight=-1"], "--zero_input_weight must be"),
+        (
+            "lerobot_latent.evaluation.reproduce",
+            ["--seeds_per_job=ten"],
+            "`seeds_per_job`: Couldn't parse 'ten' into an int",
+        ),
     ],
 )
 def test_refused_flags_print_the_message_and_exit_2(module, argv, message, monkeypatch, capsys):
