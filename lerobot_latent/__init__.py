@@ -20,7 +20,7 @@ __all__ = ["LatentController"]
 def __getattr__(name: str) -> Any:
     # Lazy, so that `import lerobot_latent.tasks` does not load the policy and torch.
     if name == "LatentController":
-        from lerobot_latent.teleop.controller import LatentController
+        from lerobot_latent.runtime.controller import LatentController
 
         return LatentController
     raise AttributeError(f"module 'lerobot_latent' has no attribute {name!r}")

@@ -23,16 +23,16 @@ from lerobot.configs import parser  # noqa: E402
 from lerobot.configs.default import DatasetConfig  # noqa: E402
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
-from lerobot_latent.cli import run_cli
+from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint  # noqa: E402
+from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS  # noqa: E402
 from lerobot_latent.policies.latent_action.model_card import MODEL_NAMES  # noqa: E402
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
+from lerobot_latent.runtime.controller import LatentController  # noqa: E402
 from lerobot_latent.tasks.planar import kinematics  # noqa: E402
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig  # noqa: E402
 from lerobot_latent.tasks.planar.rendering import draw_arms  # noqa: E402
-from lerobot_latent.teleop.checkpoint import LatentCheckpoint  # noqa: E402
-from lerobot_latent.teleop.controller import LatentController  # noqa: E402
 from lerobot_latent.training.train import FastTrainConfig, save_run  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 

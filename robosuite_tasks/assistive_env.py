@@ -14,7 +14,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
-from lerobot_latent.tasks.base import VectorFeature
+from robosuite_tasks.descriptions import VectorLayout
 
 #: Gripper command that keeps the fingers closed on the held tool (robosuite's Panda gripper: -1 opens).
 GRIPPER_CLOSED = 1.0
@@ -161,7 +161,7 @@ class AssistiveEnv(ManipulationEnv):
         raise NotImplementedError
 
     #: Names, units and meaning of the entries of `task_state()`, by object and axis (`fork_tip_x`, ...).
-    task_state_feature: VectorFeature
+    task_state_feature: VectorLayout
 
     def task_metrics(self) -> dict[str, Any]:
         """Task-specific outcome measures reported in `info`."""

@@ -8,7 +8,7 @@ import numpy as np
 from robosuite.models.objects import BallObject, BoxObject, MujocoObject
 from robosuite.utils.mjcf_utils import find_elements
 
-from lerobot_latent.tasks.base import VectorFeature
+from robosuite_tasks.descriptions import VectorLayout
 from robosuite_tasks.grasping import HANDLE_BITS, Graspable, GraspingEnv
 from robosuite_tasks.models import VesselObject, set_collision_bits, set_condim
 from robosuite_tasks.pour import (
@@ -105,7 +105,7 @@ class Cook(GraspingEnv):
         "where the bowl and the bin stand (x, y), the fraction of the flour to pour, and where on the shelf "
         "(y) to return the flour container"
     )
-    task_state_feature = VectorFeature(
+    task_state_feature = VectorLayout.from_names(
         "poses (position, w-x-y-z quaternion) of the egg and flour containers, the apple's position, the "
         "bowl's and bin's positions, the fractions of eggs and flour in the bowl, and which object is held",
         task_state_names,

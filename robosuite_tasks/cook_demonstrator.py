@@ -3,7 +3,7 @@
 A demonstration is a queue of segments, each planned from the scene's state when it starts: minimum-jerk
 reaches of the grip site (bent through a random via point, random duration and speed warp, see `Reach`),
 holds that press or release the gripper button, Pour's metered pouring (`PourDemonstrator`, through
-`PourView`), and a stir (the held apple circles the bowl's axis). The action is the tracker's arm
+`PourScene`), and a stir (the held apple circles the bowl's axis). The action is the tracker's arm
 joint-velocity command plus the button (+1 closes, -1 opens).
 """
 
@@ -13,13 +13,12 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
-from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from robosuite_tasks.control import PoseTracker, Reach, minimum_jerk
 from robosuite_tasks.cook import APPLE_RADIUS, BIN_HEIGHT, SHELF_CENTER, SUBTASKS, Cook
 from robosuite_tasks.demonstrators import PourDemonstrator
+from robosuite_tasks.descriptions import TaskDemonstrator
 from robosuite_tasks.grasping import GRIPPER_CLOSE, GRIPPER_OPEN
 from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM, Pour
 
@@ -40,7 +39,7 @@ FLOUR_METERING = {
 }
 
 
-class PourView:
+class PourScene:
     """One Cook container as `PourDemonstrator` sees a Pour scene: its lip (a site fixed to the hand),
     its pose and balls, the requested fraction and the steps left for the pour. Everything else (the
     bowl, the arm, the simulation) is the Cook env's."""
@@ -136,7 +135,7 @@ class PourSegment(Segment):
         super().start(demo)
         self.step = 0
         self.pour = PourDemonstrator(**self.metering)
-        self.pour.plan(PourView(demo.env, self.name, self.fraction(), self.steps), demo.rng)
+        self.pour.plan(PourScene(demo.env, self.name, self.fraction(), self.steps), demo.rng)
 
     def act(self) -> np.ndarray:
         self.step += 1
@@ -176,7 +175,7 @@ class Stir(Segment):
         return self.t >= self.duration
 
 
-class CookDemonstrator(Demonstrator):
+class CookDemonstrator(TaskDemonstrator):
     """Demonstrates the env's sub-task (or the whole recipe, the sub-tasks one after the other).
 
     - *eggs*: reach above the egg container's handle, descend, close, lift; pour all of it (Pour's
@@ -194,19 +193,14 @@ class CookDemonstrator(Demonstrator):
         empty_steps: Longest pour of a whole container (the eggs), control steps.
     """
 
-    goal_names, goal_units, goal_description = Cook.goal_names, Cook.goal_units, Cook.goal_description
+    task_class = Cook
 
     def __init__(self, pour_steps: int = 180, empty_steps: int = 240):
         self.pour_steps = pour_steps
         self.empty_steps = empty_steps
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        task_env = env.unwrapped.task_env
-        if not isinstance(task_env, Cook):
-            raise TypeError(f"This demonstrator drives Cook, got {type(task_env).__name__}.")
-        self.env, self.rng, self.dt = task_env, rng, task_env.control_timestep
+    def plan_episode(self, rng: np.random.Generator) -> None:
+        task_env, self.rng = self.env, rng
         self.tracker = PoseTracker(task_env.grip_site, task_env.home_qpos, task_env.max_joint_velocity)
         self.rotation = task_env.site_pose(task_env.grip_site)[1]
         self.home = task_env.site_pose(task_env.grip_site)[0]
@@ -216,7 +210,6 @@ class CookDemonstrator(Demonstrator):
             self.segments.extend(getattr(self, f"plan_{subtask}")())
         self.segment: Segment = Hold(np.inf, GRIPPER_OPEN)
         self.next_segment()
-        return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
     def next_segment(self) -> None:
         self.segment = self.segments.popleft() if self.segments else Hold(np.inf, GRIPPER_OPEN)

@@ -10,25 +10,17 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
-from robosuite_tasks.assistive_env import GRIPPER_CLOSED, AssistiveEnv
+from robosuite_tasks.assistive_env import GRIPPER_CLOSED
 from robosuite_tasks.control import PoseTracker, Reach, bent_reach
+from robosuite_tasks.descriptions import TaskDemonstrator
 from robosuite_tasks.feed import Feed
 from robosuite_tasks.pour import BOWL_HEIGHT, Pour
 
 
-def _task_env(env: gym.Env, expected: type[AssistiveEnv]) -> AssistiveEnv:
-    task_env = env.unwrapped.task_env
-    if not isinstance(task_env, expected):
-        raise TypeError(f"This demonstrator drives {expected.__name__}, got {type(task_env).__name__}.")
-    return task_env
-
-
-class FeedDemonstrator(Demonstrator):
+class FeedDemonstrator(TaskDemonstrator):
     """Reaches from the home pose to hover the fork above the intended morsel, then holds still.
 
     Every reach bends through a random via point (up to `max_arc` above the straight line and
@@ -44,7 +36,7 @@ class FeedDemonstrator(Demonstrator):
         max_warp: Largest speed-profile warp (see `Reach`).
     """
 
-    goal_names, goal_units, goal_description = Feed.goal_names, Feed.goal_units, Feed.goal_description
+    task_class = Feed
 
     def __init__(
         self,
@@ -60,10 +52,7 @@ class FeedDemonstrator(Demonstrator):
         self.lateral_spread = lateral_spread
         self.max_warp = max_warp
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env = _task_env(env, Feed)
+    def plan_episode(self, rng: np.random.Generator) -> None:
         self.tracker = PoseTracker(self.env.tip_site, self.env.home_qpos, self.env.max_joint_velocity)
         start, self.rotation = self.env.site_pose(self.env.tip_site)
         end = self.env.goal_point() + [*rng.uniform(-0.004, 0.004, size=2), rng.uniform(*self.hover_range)]
@@ -71,8 +60,6 @@ class FeedDemonstrator(Demonstrator):
             start, end, rng, self.duration_range, self.max_arc, self.lateral_spread, self.max_warp
         )
         self.t = 0.0
-        self.dt = self.env.control_timestep
-        return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         position = self.reach.position(self.t)
@@ -82,7 +69,7 @@ class FeedDemonstrator(Demonstrator):
         return np.append(q_dot, GRIPPER_CLOSED).astype(np.float32)
 
 
-class PourDemonstrator(Demonstrator):
+class PourDemonstrator(TaskDemonstrator):
     """Carries the cup level until its lip is above the bowl, tilts it about the lip, meters the outflow
     with closed-loop control of the tilt, pauses, tops up if needed, then straightens it and holds still.
 
@@ -141,7 +128,7 @@ class PourDemonstrator(Demonstrator):
         max_tilt_acceleration: Largest change of the tilt rate, rad/s², as a wrist cannot reverse at once.
     """
 
-    goal_names, goal_units, goal_description = Pour.goal_names, Pour.goal_units, Pour.goal_description
+    task_class = Pour
 
     def __init__(
         self,
@@ -189,11 +176,8 @@ class PourDemonstrator(Demonstrator):
         self.final_time = final_time
         self.max_tilt_acceleration = max_tilt_acceleration
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.plan(_task_env(env, Pour), rng)
-        return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
+    def plan_episode(self, rng: np.random.Generator) -> None:
+        self.plan(self.env, rng)
 
     def plan(self, scene: Any, rng: np.random.Generator) -> None:
         """Plan a pour from the scene's current state. `scene` is a `Pour` env, or anything with its

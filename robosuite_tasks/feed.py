@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 from robosuite.models.objects import BoxObject, CylinderObject, MujocoObject
 
-from lerobot_latent.tasks.base import VectorFeature
 from robosuite_tasks.assistive_env import AssistiveEnv
+from robosuite_tasks.descriptions import VectorLayout
 from robosuite_tasks.models import ForkObject
 
 #: The three morsels, and where they lie on the plate (x, y offsets from its center, m).
@@ -42,7 +42,7 @@ class Feed(AssistiveEnv):
     goal_names = ("morsel", "morsel_x", "morsel_y", "morsel_z")
     goal_units = ("1", "m", "m", "m")
     goal_description = "the intended morsel: its index in (carrot, broccoli, potato) and its center"
-    task_state_feature = VectorFeature.uniform(
+    task_state_feature = VectorLayout.of(
         "world positions of the fork's tine tips and of the centers of the three morsels",
         [f"{part}_{axis}" for part in ("fork_tip", *FOODS) for axis in "xyz"],
         "m",

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from robosuite.models.objects import MujocoObject
 
-from lerobot_latent.tasks.base import VectorFeature
+from robosuite_tasks.descriptions import VectorLayout
 from robosuite_tasks.grasp_objects import DESIGNS, GraspableObject
 from robosuite_tasks.grasping import GRIPPER_OPEN as GRIPPER_OPEN  # re-exported: tests drive the button
 from robosuite_tasks.grasping import GraspingEnv
@@ -100,9 +100,9 @@ class Grasp(GraspingEnv):
         return tuple(f"{self.task_variant}_{axis}" for axis in ("x", "y", "z", "qw", "qx", "qy", "qz"))
 
     @property
-    def task_state_feature(self) -> VectorFeature:
+    def task_state_feature(self) -> VectorLayout:
         """What `task_state` holds, entry by entry (dataset feature names and units)."""
-        return VectorFeature(
+        return VectorLayout.from_names(
             f"world position and orientation (w, x, y, z quaternion) of the {self.task_variant}",
             self.task_state_names,
             ("m",) * 3 + ("1",) * 4,

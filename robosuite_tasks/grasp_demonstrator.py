@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
 from robosuite_tasks.control import PoseTracker, Reach, bent_reach, minimum_jerk
-from robosuite_tasks.demonstrators import _task_env
+from robosuite_tasks.descriptions import TaskDemonstrator
 from robosuite_tasks.grasp import Grasp
 from robosuite_tasks.grasping import GRIPPER_CLOSE, GRIPPER_OPEN
 
@@ -38,7 +35,7 @@ class Segment:
         return Rotation.from_rotvec(progress * self.turn).as_matrix() @ self.start
 
 
-class GraspDemonstrator(Demonstrator):
+class GraspDemonstrator(TaskDemonstrator):
     """Grasps the object at the episode's style and lifts it, as a person guiding the arm would.
 
     From the home pose a bent, warped minimum-jerk reach (`bent_reach`) brings the grip point
@@ -60,7 +57,7 @@ class GraspDemonstrator(Demonstrator):
         max_warp: Largest speed-profile warp of the reach (see `Reach`).
     """
 
-    goal_names, goal_units, goal_description = Grasp.goal_names, Grasp.goal_units, Grasp.goal_description
+    task_class = Grasp
 
     def __init__(
         self,
@@ -84,15 +81,10 @@ class GraspDemonstrator(Demonstrator):
         self.lateral_spread = lateral_spread
         self.max_warp = max_warp
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env = _task_env(env, Grasp)
+    def plan_episode(self, rng: np.random.Generator) -> None:
         self.tracker = PoseTracker(self.env.grip_site, self.env.home_qpos, self.env.max_joint_velocity)
         self.segments = self.plan(rng)
         self.t = 0.0
-        self.dt = self.env.control_timestep
-        return EpisodeSpec(task=info["task"], goal=np.asarray(info["goal"], dtype=np.float32))
 
     def plan(self, rng: np.random.Generator) -> list[Segment]:
         """The episode's segments, from the current grip pose to the style's grasp and the lift."""

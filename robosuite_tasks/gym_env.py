@@ -10,8 +10,8 @@ import robosuite
 from robosuite import macros
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
-from lerobot_latent.tasks.base import VectorFeature
 from robosuite_tasks.assistive_env import AssistiveEnv
+from robosuite_tasks.descriptions import VectorLayout
 
 #: The Panda's arm joints, named as in its robosuite model and in LeRobot datasets of the Panda.
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -160,23 +160,25 @@ class AssistiveTaskEnv(gym.Env):
         return np.array(points).reshape(*q.shape[:-1], 2, 3)
 
     @property
-    def vector_features(self) -> dict[str, VectorFeature]:
+    def vector_features(self) -> dict[str, VectorLayout]:
         """What `agent_pos`, `environment_state` and the action hold (see
         `LatentTaskConfig.vector_features`); the environment state is described by the task."""
         task_state = getattr(self.task_env, "task_state_feature", None)
         if task_state is None:
             raise TypeError(
                 f"{type(self.task_env).__name__} has no `task_state_feature`: name the entries of its "
-                "task_state() (a VectorFeature, by object and axis) next to it."
+                "task_state() (a VectorLayout, by object and axis) next to it."
             )
         return {
-            "agent_pos": VectorFeature.uniform("arm joint positions", ARM_JOINTS, "rad")
-            + VectorFeature(
+            "agent_pos": VectorLayout.of("arm joint positions", ARM_JOINTS, "rad")
+            + VectorLayout.from_names(
                 "the gripper opening (distance between the fingers)", ("gripper_opening",), ("m",)
             ),
             "environment_state": task_state,
-            "action": VectorFeature.uniform("arm joint velocities", ARM_JOINTS, "rad/s")
-            + VectorFeature("the gripper button (+1 closes, -1 opens)", ("gripper_button",), ("1",)),
+            "action": VectorLayout.of("arm joint velocities", ARM_JOINTS, "rad/s")
+            + VectorLayout.from_names(
+                "the gripper button (+1 closes, -1 opens)", ("gripper_button",), ("1",)
+            ),
         }
 
     # --- helpers ----------------------------------------------------------------------------------

@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 from robosuite.models.objects import BallObject, MujocoObject
 
-from lerobot_latent.tasks.base import VectorFeature
 from robosuite_tasks.assistive_env import AssistiveEnv
+from robosuite_tasks.descriptions import VectorLayout
 from robosuite_tasks.models import BALL_BITS, VESSEL_BITS, VesselObject, set_collision_bits, set_condim
 
 CUP_INNER_RADIUS, CUP_HEIGHT, CUP_HANDLE_GAP, CUP_HANDLE_HEIGHT = 0.025, 0.065, 0.025, 0.035
@@ -64,11 +64,11 @@ class Pour(AssistiveEnv):
     goal_names = ("target_x", "target_y", "fraction")
     goal_units = ("m", "m", "1")
     goal_description = "where the bowl stands (x, y) and the fraction of the balls to pour into it"
-    task_state_feature = VectorFeature.uniform(
+    task_state_feature = VectorLayout.of(
         "world positions of the bowl (bottom center) and of the cup (bottom center)",
         [f"{part}_{axis}" for part in ("bowl", "cup") for axis in "xyz"],
         "m",
-    ) + VectorFeature.uniform(
+    ) + VectorLayout.of(
         "the fractions of the balls in the cup and in the bowl", ["cup_fraction", "bowl_fraction"], "1"
     )
 

@@ -18,8 +18,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_latent import LatentController
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
-from lerobot_latent.teleop.checkpoint import load_checkpoint
 
 
 def paper_size_checkpoint(directory: str) -> str:

@@ -37,8 +37,8 @@ from lerobot.scripts.lerobot_eval import rollout  # noqa: E402
 from lerobot.utils.constants import ACTION  # noqa: E402
 
 import lerobot_policy_latent_action  # noqa: E402, F401  (registers the policy and the env types)
-from lerobot_latent.interfaces.operator_input import BUTTONS  # noqa: E402
-from lerobot_latent.operators.base import Operator, OperatorConfig, OperatorInput, OperatorView  # noqa: E402
+from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView  # noqa: E402
+from lerobot_latent.foundations.operator_input import BUTTONS  # noqa: E402
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
 from lerobot_latent.tasks.base import LatentTaskConfig  # noqa: E402

@@ -20,8 +20,7 @@ from pathlib import Path
 
 import torch
 
-from lerobot_latent.operators.base import OperatorConfig
-from lerobot_latent.operators.env import default_operator_config
+from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.studies.eating import CONDITIONS, EatingSettings, condition_operator, feed_env_config
 from lerobot_latent.studies.rollouts import Trial, run_condition

@@ -24,8 +24,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 from scipy.spatial import cKDTree
 
-from lerobot_latent.operators.base import OperatorConfig
-from lerobot_latent.operators.env import default_operator_config
+from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
 from lerobot_latent.studies.eating import condition_operator, feed_env_config
 from lerobot_latent.studies.rollouts import Trial, run_condition
 from lerobot_latent.training.data import load_columns

@@ -27,7 +27,6 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type)
-from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, consistency_states, one_step
 from lerobot_latent.evaluation.joystick import (
     proportionality,
@@ -38,6 +37,7 @@ from lerobot_latent.evaluation.joystick import (
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.training.data import episode_indices, load_columns, split_by_episode
 from lerobot_latent.training.trainer import train_latent_policy
 

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import MODE
+from lerobot_latent.foundations.operator_input import MODE
 from lerobot_latent.operators import ExpertOperatorConfig, RationalOperatorConfig
 from lerobot_latent.operators.linear import LinearInterface, run_episode
 

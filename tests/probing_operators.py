@@ -11,8 +11,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, MODE
-from lerobot_latent.operators.base import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_input import BUTTONS, MODE
 
 
 class ProbingOperator(Operator):

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, DONE
-from lerobot_latent.operators.base import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_input import BUTTONS, DONE
 
 
 class ScriptedOperator(Operator):

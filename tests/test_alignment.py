@@ -10,17 +10,17 @@ import torch
 from lerobot.utils.constants import OBS_STATE
 
 from lerobot_latent import LatentController
-from lerobot_latent.evaluation.decoder import LatentDecoder
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
-from lerobot_latent.teleop.checkpoint import load_checkpoint
-from lerobot_latent.training.alignment import (
+from lerobot_latent.training.data import load_columns
+from lerobot_latent.training.stick_alignment import (
     ALIGNMENT_TASKS,
     align,
     alignment_error_deg,
     procrustes_rotation,
 )
-from lerobot_latent.training.data import load_columns
 
 
 def test_procrustes_recovers_a_known_rotation():

@@ -12,7 +12,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from lerobot_latent import LatentController
-from lerobot_latent.teleop.checkpoint import load_checkpoint
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 
 PRE, POST = "policy_preprocessor.json", "policy_postprocessor.json"
 Q = np.array([1.2, 0.5, -0.3, -0.4, -0.6])
@@ -213,7 +213,7 @@ def test_check_cli_never_imports_a_named_class(ckpt, tmp_path):
 
 def test_interfaces_can_allow_their_own_steps():
     from lerobot_latent.checkpoints import ALLOWED_PROCESSOR_STEPS, allow_processor_step
-    from lerobot_latent.checkpoints.allowlist import processor_problems
+    from lerobot_latent.foundations.processor_allowlist import processor_problems
 
     pipeline = {"steps": [{"registry_name": "test_only_step", "config": {}}]}
     assert processor_problems(pipeline)

@@ -5,7 +5,7 @@ import sys
 import pytest
 from draccus.utils import ParsingError
 
-from lerobot_latent.cli import run_cli
+from lerobot_latent.foundations.cli import run_cli
 
 
 @pytest.mark.parametrize(
@@ -17,7 +17,7 @@ from lerobot_latent.cli import run_cli
             ["--env.type=robosuite_cook", "--env.subtask=x"],
             "Unknown --env.subtask",
         ),
-        ("lerobot_latent.interfaces.make_interface", [], "Missing required field(s) `env`"),
+        ("lerobot_latent.checkpoints.make_interface", [], "Missing required field(s) `env`"),
         ("lerobot_latent.evaluation.reproduce", ["--zero_input_weight=-1"], "--zero_input_weight must be"),
         (
             "lerobot_latent.evaluation.reproduce",

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from lerobot_latent import LatentController
-from lerobot_latent.teleop.checkpoint import load_checkpoint
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 
 Q = np.array([1.2, 0.5, -0.3, -0.4, -0.6])
 
@@ -203,7 +203,7 @@ def gripper_checkpoint(tmp_path_factory, sine_dataset):
 def test_gripper_button_holds_its_entry_on_both_paths(gripper_checkpoint):
     """The button's last press sets the gripper entry (within its limits), in and out of the deadband,
     identically through select_action and LatentController; other entries are the decoder's."""
-    from lerobot_latent.interfaces.operator_input import latch_gripper
+    from lerobot_latent.foundations.operator_input import latch_gripper
 
     checkpoint = gripper_checkpoint
     policy = checkpoint.policy

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from lerobot_latent.coverage import StateCoverage
-from lerobot_latent.operators.views import COOK_PHASES, CookView, task_view
 from lerobot_latent.studies.cooking import CONDITIONS, PHASES, QUICK, SUBTASKS, results_markdown, results_of
 from lerobot_latent.studies.figures import MEASURES
 from lerobot_latent.studies.rollouts import Trial
 from lerobot_latent.studies.study import StudyConfig
+from lerobot_latent.tasks.robosuite import RobosuiteCookConfig
+from lerobot_latent.tasks.robosuite.views import COOK_PHASES, CookView
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +36,7 @@ def test_cook_view_walks_the_eggs_sub_goals_with_gripper_wishes(cook_env, monkey
     _, info = cook_env.reset(seed=3)
     env = cook_env.unwrapped
     task = env.task_env
-    view = task_view(env)
+    view = RobosuiteCookConfig().make_view()
     assert isinstance(view, CookView)
     goal = view.reset(env, info, np.random.default_rng(0))
     assert np.allclose(goal, task.goal)

@@ -5,10 +5,10 @@ import pytest
 import torch
 from lerobot.utils.constants import OBS_STATE
 
-from lerobot_latent.evaluation.decoder import EnsembleDecoder, FoldedDecoder, LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, controllability, ensemble_controllability
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.runtime.decoder import EnsembleDecoder, FoldedDecoder, LatentDecoder
 from lerobot_latent.training.data import episode_indices, load_columns, split_by_episode
 from lerobot_latent.training.ensemble import train_latent_ensemble
 from lerobot_latent.training.trainer import prepare_training, train_latent_policy

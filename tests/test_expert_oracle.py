@@ -14,7 +14,7 @@ from lerobot.envs.utils import close_envs
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import eval_policy_all
 
-from lerobot_latent.interfaces.make_interface import make_interface
+from lerobot_latent.checkpoints.make_interface import make_interface
 from lerobot_latent.operators.configuration_rational import ExpertOperatorConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.studies.eating import condition_operator, feed_env_config

@@ -18,15 +18,15 @@ def test_intended_styles_are_evenly_spaced_and_the_view_follows_a_demonstrated_g
     """A demonstration drives the arm while the operator watches: the view's sub-goals and gripper wishes
     follow it, the operator presses the gripper button, and the episode record keeps the task's
     achieved style."""
-    from lerobot_latent.interfaces.operator_input import GRIPPER
+    from lerobot_latent.foundations.operator_input import GRIPPER
     from lerobot_latent.operators.configuration_rational import RationalOperatorConfig
     from lerobot_latent.operators.env import OperatorEnv
-    from lerobot_latent.operators.views import GraspView
     from lerobot_latent.tasks.robosuite import RobosuiteGraspConfig
+    from lerobot_latent.tasks.robosuite.views import GraspView
     from robosuite_tasks.grasp_demonstrator import GraspDemonstrator
 
     raw = RobosuiteGraspConfig(task_variant="drill", style_levels=4, episode_length=160).make_env()
-    env = OperatorEnv(raw, RationalOperatorConfig(), axes=2, num_modes=2, participant=1)
+    env = OperatorEnv(raw, RationalOperatorConfig(), view=GraspView, axes=2, num_modes=2, participant=1)
     try:
         styles = [float(env.reset(seed=seed)[1]["goal"][0]) for seed in (8, 5, 2, 7)]
         np.testing.assert_allclose(styles, [-1.0, -1 / 3, 1 / 3, 1.0], atol=1e-6)

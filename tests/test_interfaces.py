@@ -12,12 +12,12 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-from lerobot_latent.interfaces.belief import assistive_velocity, update_belief
-from lerobot_latent.interfaces.make_interface import make_interface
-from lerobot_latent.interfaces.operator_input import OperatorInputStep
-from lerobot_latent.interfaces.processors import PROCESSOR_STEP_NAMES
+from lerobot_latent.checkpoints.make_interface import make_interface
+from lerobot_latent.foundations.operator_input import OperatorInputStep
 from lerobot_latent.policies.end_effector import EndEffectorConfig, EndEffectorPolicy
+from lerobot_latent.policies.end_effector.processor_end_effector import PROCESSOR_STEP_NAMES
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig, SharedAutonomyPolicy
+from lerobot_latent.policies.shared_autonomy.belief import assistive_velocity, update_belief
 
 STATE, ENV_STATE, LATENT, BUTTONS, ACTION = (
     "observation.state",
@@ -322,7 +322,7 @@ class ConstantStick(gym.Wrapper):
         )
 
     def _with_input(self, observation):
-        from lerobot_latent.interfaces.operator_input import operator_observation
+        from lerobot_latent.foundations.operator_input import operator_observation
 
         self.tips.append(observation["environment_state"][:3].copy())
         return {**observation, **operator_observation(self.stick, np.zeros(3, dtype=np.float32))}

@@ -7,7 +7,7 @@ import torch
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_latent import LatentController
-from lerobot_latent.evaluation.decoder import LatentDecoder
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.evaluation.joystick import (
     moving_frames,
     proportionality,
@@ -18,8 +18,8 @@ from lerobot_latent.evaluation.joystick import (
     zero_input_speeds,
 )
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
-from lerobot_latent.teleop.checkpoint import load_checkpoint
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.trainer import train_latent_policy
 

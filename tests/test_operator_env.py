@@ -8,7 +8,7 @@ from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import eval_policy_all, rollout
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_latent.interfaces.operator_input import DONE, OBS_LATENT
+from lerobot_latent.foundations.operator_input import DONE, OBS_LATENT
 from lerobot_latent.operators.env import OperatorEnv
 from lerobot_latent.tasks.planar.configs import (
     PlanarCircleEnvConfig,
@@ -77,7 +77,7 @@ def test_policy_latent_dim_unlike_operator_axes_is_a_clear_error(cae_checkpoint)
 
 def test_no_operator_gives_a_clear_error_for_a_latent_policy(cae_checkpoint):
     policy, pre, post = load(cae_checkpoint)
-    from lerobot_latent.operators.base import NoOperatorConfig
+    from lerobot_latent.foundations.operator_contract import NoOperatorConfig
 
     cfg = PlanarSineEnvConfig(episode_length=5, operator=NoOperatorConfig())
     with pytest.raises(KeyError, match="observation.latent"):
@@ -170,13 +170,11 @@ def test_eval_policy_all_counts_done_presses_and_reports_success(cae_checkpoint)
     assert per_episode == [r.success[-1] for r in sorted(counted, key=lambda r: r.seed)]
 
 
-def test_unknown_task_view_names_the_fix():
+def test_a_task_without_a_view_names_the_fix():
     import gymnasium as gym
 
-    from lerobot_latent.operators.views import task_view
-
     with pytest.raises(ValueError, match="--env.operator.type=none"):
-        task_view(gym.make("CartPole-v1").unwrapped)
+        OperatorEnv(gym.make("CartPole-v1"), ScriptedOperatorConfig(), view=None)
 
 
 def test_operator_env_declares_its_observation_keys():

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import DONE
-from lerobot_latent.operators.views import FEED_BAND_MARGIN, POUR_TILT, TILT_SCALE
+from lerobot_latent.foundations.operator_input import DONE
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig, RobosuitePourConfig
+from lerobot_latent.tasks.robosuite.views import FEED_BAND_MARGIN, POUR_TILT, TILT_SCALE
 from tests.scripted_operators import ScriptedOperatorConfig
 
 

@@ -7,7 +7,7 @@ import draccus
 import numpy as np
 import pytest
 
-from lerobot_latent.interfaces.operator_input import DONE, GRIPPER, MODE
+from lerobot_latent.foundations.operator_input import DONE, GRIPPER, MODE
 from lerobot_latent.operators import (
     ExpertOperatorConfig,
     NoOperatorConfig,

@@ -47,7 +47,7 @@ def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
 def test_bad_study_flags_are_refused(tmp_path):
     with pytest.raises(ValueError, match="--study must be one of"):
         StudyConfig(study="baking")
-    from lerobot_latent.operators.base import NoOperatorConfig
+    from lerobot_latent.foundations.operator_contract import NoOperatorConfig
 
     with pytest.raises(ValueError, match="simulated participants"):
         StudyConfig(operator=NoOperatorConfig())

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_latent.interfaces.operator_input import DONE, GRIPPER, MODE, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import DONE, GRIPPER, MODE, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.devices import (
     DeviceNotFoundError,
@@ -19,7 +19,7 @@ from lerobot_latent.teleop.devices import (
     make_device,
     map_axes,
 )
-from lerobot_latent.teleop.teleop import TeleopConfig, run_session, safe_action
+from lerobot_latent.teleop.session import TeleopConfig, run_session, safe_action
 
 
 class FakeClock:
@@ -195,7 +195,7 @@ def test_device_input_reaches_the_recorded_observation(cae_checkpoint, tmp_path,
             )
 
     config = HumanDeviceConfig(axis_map=[0], invert=[True], deadband=0.0, scale=0.5, calibration_dir=tmp_path)
-    monkeypatch.setattr("lerobot_latent.teleop.teleop.make_device", lambda cfg: LiveDevice(config, clock))
+    monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: LiveDevice(config, clock))
     cfg = session_config(cae_checkpoint, tmp_path / "device", record=True, video=False, realtime=False)
     cfg.teleop = LatentGamepadConfig(calibration_dir=tmp_path)
     result = run_session(cfg)

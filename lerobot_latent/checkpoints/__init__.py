@@ -1,13 +1,12 @@
 """Checkpoints: the processor-step allowlist and the checks our loaders run before LeRobot's."""
 
-from lerobot_latent.checkpoints.allowlist import ALLOWED_PROCESSOR_STEPS, allow_processor_step
 from lerobot_latent.checkpoints.validation import (
-    CheckpointError,
     checkpoint_problems,
     parse_policy_config,
-    resolve_checkpoint_dir,
     validate_checkpoint,
 )
+from lerobot_latent.foundations.checkpoint_files import CheckpointError, resolve_checkpoint_dir
+from lerobot_latent.foundations.processor_allowlist import ALLOWED_PROCESSOR_STEPS, allow_processor_step
 
 __all__ = [
     "ALLOWED_PROCESSOR_STEPS",

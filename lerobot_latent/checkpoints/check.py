@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import draccus
 
-from lerobot_latent.checkpoints.validation import checkpoint_problems, resolve_checkpoint_dir
+from lerobot_latent.checkpoints.validation import checkpoint_problems
+from lerobot_latent.foundations.checkpoint_files import resolve_checkpoint_dir
 
 
 @dataclass

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lerobot_latent.evaluation.decoder import EnsembleDecoder, LatentDecoder
+from lerobot_latent.runtime.decoder import EnsembleDecoder, LatentDecoder
 
 
 def sample_pairs(

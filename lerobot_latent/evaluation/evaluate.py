@@ -11,15 +11,15 @@ from torch import Tensor, nn
 
 from lerobot_latent.evaluation import metrics
 from lerobot_latent.evaluation.control import sample_pairs, shoot
-from lerobot_latent.evaluation.decoder import (
+from lerobot_latent.evaluation.joystick import proportionality
+from lerobot_latent.evaluation.tasks import EvalTask
+from lerobot_latent.runtime.decoder import (
     EnsembleDecoder,
     FoldedDecoder,
     LatentDecoder,
     end_effector,
     rollout,
 )
-from lerobot_latent.evaluation.joystick import proportionality
-from lerobot_latent.evaluation.tasks import EvalTask
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.reach import START_POSTURE
 

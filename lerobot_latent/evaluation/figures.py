@@ -13,12 +13,12 @@ import torch  # noqa: E402
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 from lerobot.utils.constants import OBS_STATE  # noqa: E402
 
-from lerobot_latent.evaluation.decoder import LatentDecoder, rollout  # noqa: E402
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint  # noqa: E402
 from lerobot_latent.evaluation.evaluate import one_step, reach_rollouts  # noqa: E402
 from lerobot_latent.evaluation.tasks import TASKS  # noqa: E402
+from lerobot_latent.runtime.decoder import LatentDecoder, rollout  # noqa: E402
 from lerobot_latent.tasks.planar import kinematics  # noqa: E402
 from lerobot_latent.tasks.planar.rendering import draw_arms  # noqa: E402
-from lerobot_latent.teleop.checkpoint import load_checkpoint  # noqa: E402
 from lerobot_latent.training.data import load_columns  # noqa: E402
 
 LATENT_COLORS = plt.get_cmap("viridis")

@@ -15,8 +15,8 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.runtime.decoder import LatentDecoder
 
 #: A demonstrated frame *moves* if its action is farther from the stop command than this fraction of the
 #: farthest demonstrated action (the fastest demonstrated motion, which full deflection reaches).

@@ -17,12 +17,12 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from tqdm import tqdm
 
 from lerobot_latent.evaluation import metrics
-from lerobot_latent.evaluation.decoder import LatentDecoder
 from lerobot_latent.evaluation.evaluate import EvalSettings, ensemble_controllability, evaluate_model
 from lerobot_latent.evaluation.joystick import reachable_fraction, zero_input_measures
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.training.data import episode_indices, load_columns, split_by_episode
 from lerobot_latent.training.ensemble import train_latent_ensemble
 from lerobot_latent.training.trainer import TrainResult, train_latent_policy

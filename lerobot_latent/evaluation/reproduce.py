@@ -25,7 +25,6 @@ from pathlib import Path
 import datasets
 from lerobot.configs import parser
 
-from lerobot_latent.cli import InputMissingError, fresh_output_dir, run_cli
 from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
 from lerobot_latent.evaluation.pipeline import (
@@ -40,6 +39,7 @@ from lerobot_latent.evaluation.pipeline import (
 )
 from lerobot_latent.evaluation.report import results_markdown
 from lerobot_latent.evaluation.tasks import TASKS
+from lerobot_latent.foundations.cli import InputMissingError, fresh_output_dir, run_cli
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS, LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lerobot_latent.evaluation.decoder import end_effector
+from lerobot_latent.runtime.decoder import end_effector
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.configs import (
     PlanarCircleEnvConfig,

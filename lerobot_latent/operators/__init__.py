@@ -8,7 +8,7 @@
 - `linear`: a known linear interface, to check operators apart from any robot.
 """
 
-from lerobot_latent.operators.base import (
+from lerobot_latent.foundations.operator_contract import (
     NoOperatorConfig,
     Operator,
     OperatorConfig,

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from lerobot_latent.operators.base import OperatorConfig
+from lerobot_latent.foundations.operator_contract import OperatorConfig
 from lerobot_latent.operators.population import PopulationRanges
 from lerobot_latent.operators.rational import RationalOperator
 

@@ -7,7 +7,7 @@ package, e.g. `robosuite_tasks`, only then) and wraps it in `OperatorEnv` when a
 
 Every step of an `OperatorEnv`:
 
-1. the task's view (`lerobot_latent.operators.views`) turns the new state into an `OperatorView`;
+1. the task's view (its config's `make_view`) turns the new state into an `OperatorView`;
 2. the operator answers with its joystick input, which is placed into the observation
    (`operator_observation`: `robot_state` for LeRobot 0.4.4, top-level `latent`/`buttons` for >= 0.5);
 3. a press of "done" ends the episode (`terminated=True`); `info["is_success"]` is the task's check at
@@ -36,53 +36,31 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
-import importlib.util
-import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, CARRIER, DONE, operator_observation
-from lerobot_latent.operators.base import NoOperatorConfig, Operator, OperatorConfig, OperatorInput
+from lerobot_latent.foundations.operator_contract import (
+    NoOperatorConfig,
+    Operator,
+    OperatorConfig,
+    OperatorInput,
+    TaskView,
+)
+from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, DONE, operator_observation
 from lerobot_latent.operators.oracle import InterfaceOracle
-from lerobot_latent.operators.views import task_view
 
 #: Types of the task's `info` entries an `EpisodeRecord` keeps as its `metrics`.
 SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
-#: The gymnasium id of `make_task_env` (registered by `lerobot_latent.tasks`).
-TASK_ENV_ID = "lerobot_latent/Task-v0"
-#: The operator type of every task config unless `--env.operator.type` says otherwise, and its module.
-DEFAULT_OPERATOR = "rational"
-DEFAULT_OPERATOR_MODULE = "lerobot_latent.operators.rational"
-
-
-def default_operator_config() -> OperatorConfig:
-    """The default operator's config (`DEFAULT_OPERATOR`), looked up by name in the registry.
-
-    If its module does not exist (a checkout without the simulated operators) there is no operator, and a
-    warning says so; if the module exists but registers no such type, that is an error.
-    """
-    if DEFAULT_OPERATOR not in OperatorConfig.get_known_choices():
-        if importlib.util.find_spec(DEFAULT_OPERATOR_MODULE) is None:
-            logging.warning(
-                f"{DEFAULT_OPERATOR_MODULE} is not installed: task envs carry no operator by default "
-                "(pass --env.operator.type=... to choose one)."
-            )
-            return NoOperatorConfig()
-        importlib.import_module(DEFAULT_OPERATOR_MODULE)
-    if DEFAULT_OPERATOR not in OperatorConfig.get_known_choices():
-        raise ValueError(
-            f"{DEFAULT_OPERATOR_MODULE} registers no operator type {DEFAULT_OPERATOR!r}; known types: "
-            f"{sorted(OperatorConfig.get_known_choices())}."
-        )
-    return OperatorConfig.get_choice_class(DEFAULT_OPERATOR)()
 
 
 def make_task_env(
     task_id: str,
     operator: OperatorConfig | None = None,
+    view: Callable[[], TaskView] | None = None,
     operator_axes: int = 1,
     num_modes: int = 1,
     participant: int | None = None,
@@ -94,6 +72,7 @@ def make_task_env(
     Args:
         task_id: Gymnasium id of the raw task; its namespace is imported if it is not registered yet.
         operator: The operator's config.
+        view: Makes what the operator sees of the task (the task config's `make_view`).
         operator_axes: Axes of the operator's stick.
         num_modes: Modes of the interface (the mode button cycles them).
         participant: Seed of the participant (see the module docstring).
@@ -105,7 +84,9 @@ def make_task_env(
     env = gym.make(task_id, render_mode=render_mode, disable_env_checker=True, **task_kwargs)
     if operator is None or isinstance(operator, NoOperatorConfig):
         return env
-    return OperatorEnv(env, operator, axes=operator_axes, num_modes=num_modes, participant=participant)
+    return OperatorEnv(
+        env, operator, view=view, axes=operator_axes, num_modes=num_modes, participant=participant
+    )
 
 
 @dataclass
@@ -164,6 +145,7 @@ class OperatorEnv(gym.Wrapper):
     Args:
         env: The raw task env (planar or robosuite).
         operator: The operator's config; `make(axes, num_modes, participant)` builds the participant.
+        view: Makes the task's view (`LatentTaskConfig.make_view`): what the operator sees.
         axes: Axes of the stick.
         num_modes: Modes of the interface.
         participant: Seed of the participant; `None` takes the first reset's seed.
@@ -173,6 +155,7 @@ class OperatorEnv(gym.Wrapper):
         self,
         env: gym.Env,
         operator: OperatorConfig,
+        view: Callable[[], TaskView] | None,
         axes: int = 1,
         num_modes: int = 1,
         participant: int | None = None,
@@ -183,7 +166,12 @@ class OperatorEnv(gym.Wrapper):
         self.operator_config = operator
         self.axes = axes
         self.num_modes = num_modes
-        self.view = task_view(env.unwrapped)
+        if view is None:
+            raise ValueError(
+                f"No operator view for task {type(env.unwrapped).__name__}: its task config must name one "
+                "(LatentTaskConfig.make_view), or evaluate without an operator (--env.operator.type=none)."
+            )
+        self.view = view()
         #: The expert's oracle (`OperatorView.effect`), for operators that read it.
         self.oracle = (
             InterfaceOracle(operator.interface, env.unwrapped, self.view)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import DONE, MODE
-from lerobot_latent.operators.base import Operator, OperatorView
+from lerobot_latent.foundations.operator_contract import Operator, OperatorView
+from lerobot_latent.foundations.operator_input import DONE, MODE
 
 
 @dataclass

@@ -32,10 +32,10 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
-from lerobot_latent.cli import InputMissingError
-from lerobot_latent.interfaces.operator_input import BUTTONS, CARRIER, operator_observation
-from lerobot_latent.operators.views import TaskView
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
+from lerobot_latent.foundations.cli import InputMissingError
+from lerobot_latent.foundations.operator_contract import TaskView
+from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, operator_observation
 
 #: The flag that names the interface checkpoint the oracle loads.
 INTERFACE_FLAG = "--env.operator.interface"

@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, DONE, GRIPPER, MODE
-from lerobot_latent.operators.base import Operator, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_contract import Operator, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_input import BUTTONS, DONE, GRIPPER, MODE
 from lerobot_latent.operators.learner import RLSInterfaceModel
 from lerobot_latent.operators.population import OperatorParams
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
+
 
 class SafeLoadingPolicy:
     """Mixin for the project's policy classes (put it before `PreTrainedPolicy` in the bases).
@@ -13,8 +15,5 @@ class SafeLoadingPolicy:
 
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, **kwargs):
-        # Imported here: the checks import the policy classes that use this mixin.
-        from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
-
         refuse_unsafe_processors(pretrained_name_or_path)
         return super().from_pretrained(pretrained_name_or_path, **kwargs)

@@ -13,10 +13,11 @@ import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
+from lerobot_latent.foundations.task_contract import Demonstrator
 from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import commit, read_commit
 from lerobot_latent.recording.interrupt import StopFlag
-from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+from lerobot_latent.tasks.base import LatentTaskConfig
 
 GOAL = "goal"
 

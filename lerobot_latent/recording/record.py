@@ -29,7 +29,7 @@ from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.cli import OutputExistsError, run_cli
+from lerobot_latent.foundations.cli import OutputExistsError, run_cli
 from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.episodes import (

@@ -26,13 +26,12 @@ import numpy as np
 from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
+from lerobot_latent.checkpoints.make_interface import make_interface
 from lerobot_latent.coverage import StateCoverage
-from lerobot_latent.evaluation.decoder import LatentDecoder
-from lerobot_latent.interfaces.make_interface import make_interface
-from lerobot_latent.operators.base import Operator, OperatorConfig
-from lerobot_latent.operators.views import cook_pour_point_offset
+from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig
 from lerobot_latent.policies.end_effector.configuration_end_effector import COOKING_MODES, EndEffectorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.studies.cooking_progress import cooking_progress, progress_markdown
 from lerobot_latent.studies.demonstrations import (
     demonstration_coverage,
@@ -45,8 +44,8 @@ from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_
 from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json
 from lerobot_latent.studies.statistics import summarize_conditions, t_test
 from lerobot_latent.tasks.robosuite import RobosuiteCookConfig
-from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.data import load_columns
+from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.trainer import train_latent_policy
 
 CONDITIONS = ("cvae", "end_effector")
@@ -131,6 +130,8 @@ def train_aligned_cvae(output_dir: Path, settings: CookingSettings, seed: int) -
         model="cvae", latent_dim=settings.latent_dim, gripper_action_index=GRIPPER_ACTION_INDEX
     )
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
+    from lerobot_latent.tasks.robosuite.views import cook_pour_point_offset  # (imports robosuite)
+
     env = RobosuiteCookConfig().make_env().unwrapped
     env.reset(seed=seed)
     task = env.task_env

@@ -16,19 +16,19 @@ import numpy as np
 from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
-from lerobot_latent.evaluation.decoder import LatentDecoder
-from lerobot_latent.interfaces.make_interface import make_interface
-from lerobot_latent.operators.base import OperatorConfig
+from lerobot_latent.checkpoints.make_interface import make_interface
+from lerobot_latent.foundations.operator_contract import OperatorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.studies.demonstrations import (
     record_demonstrations,
     save_checkpoint,
 )
 from lerobot_latent.studies.rollouts import Trial, run_condition
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
-from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.data import load_columns
+from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.trainer import train_latent_policy
 
 #: The study's conditions: ours, then the four HARMONIC shared-autonomy levels.

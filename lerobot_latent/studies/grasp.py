@@ -38,9 +38,9 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from lerobot_latent.checkpoints.make_interface import make_interface  # noqa: E402
 from lerobot_latent.coverage import StateCoverage  # noqa: E402
-from lerobot_latent.interfaces.make_interface import make_interface  # noqa: E402
-from lerobot_latent.operators.base import OperatorConfig  # noqa: E402
+from lerobot_latent.foundations.operator_contract import OperatorConfig  # noqa: E402
 from lerobot_latent.policies.end_effector import EndEffectorConfig  # noqa: E402
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
 from lerobot_latent.studies.demonstrations import (  # noqa: E402

@@ -24,8 +24,8 @@ from lerobot.envs.utils import close_envs
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import eval_policy_all
 
-from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
-from lerobot_latent.operators.base import Operator
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
+from lerobot_latent.foundations.operator_contract import Operator
 from lerobot_latent.operators.env import EpisodeRecord
 from lerobot_latent.tasks.base import LatentTaskConfig
 

@@ -21,10 +21,9 @@ import datasets
 import torch
 from lerobot.configs import parser
 
-from lerobot_latent.cli import fresh_output_dir, run_cli
 from lerobot_latent.coverage import StateCoverage
-from lerobot_latent.operators.base import OperatorConfig
-from lerobot_latent.operators.env import default_operator_config
+from lerobot_latent.foundations.cli import fresh_output_dir, run_cli
+from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
 from lerobot_latent.studies.cooking import CookingSettings, write_cooking
 from lerobot_latent.studies.demonstrations import demonstration_coverage
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating

@@ -1,104 +1,23 @@
-"""What every lerobot-latent task provides: an EnvConfig for LeRobot's CLIs and a scripted demonstrator."""
+"""The LeRobot face of every lerobot-latent task: an EnvConfig for LeRobot's CLIs, naming the task's env,
+demonstrator and operator view."""
 
 from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
-from typing import Any
 
 import gymnasium as gym
-import numpy as np
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
-from lerobot_latent.operators.base import OperatorConfig
-from lerobot_latent.operators.env import TASK_ENV_ID, default_operator_config
-
-
-@dataclass(frozen=True)
-class VectorFeature:
-    """What one vector feature of a recorded dataset holds: LeRobot's `names` in `info.json`, and the
-    dataset card's description and per-entry units.
-
-    Attributes:
-        description: What the vector is, in a few words (e.g. "arm joint positions and gripper opening").
-        names: Name of each entry, in order, as LeRobot datasets name them (`panda_joint1`, `fork_tip_x`).
-        units: Unit of each entry (`"rad"`, `"m"`, `"rad/s"`; `"1"` for a pure number or a ±1 code).
-    """
-
-    description: str
-    names: tuple[str, ...]
-    units: tuple[str, ...]
-
-    def __post_init__(self):
-        if len(self.units) != len(self.names):
-            raise ValueError(
-                f"{len(self.names)} names but {len(self.units)} units: {self.names}, {self.units}."
-            )
-
-    @classmethod
-    def uniform(cls, description: str, names: tuple[str, ...] | list[str], unit: str) -> VectorFeature:
-        """All entries in the same unit."""
-        return cls(description, tuple(names), (unit,) * len(names))
-
-    def __add__(self, other: VectorFeature) -> VectorFeature:
-        """The concatenation of two vectors (descriptions joined by "and")."""
-        return VectorFeature(
-            f"{self.description} and {other.description}", self.names + other.names, self.units + other.units
-        )
-
-
-@dataclass(frozen=True)
-class EpisodeSpec:
-    """What a demonstrator decided for one episode (or, from `Demonstrator.step_spec`, for one step).
-
-    Attributes:
-        task: Natural-language task string stored with every frame (LeRobot's `task`).
-        goal: The hidden goal or style parameters, stored as the `goal` feature so that analysis never has
-            to re-simulate. Never part of the policy's observation.
-    """
-
-    task: str
-    goal: np.ndarray
-
-
-class Demonstrator(abc.ABC):
-    """A scripted expert: one instance records many episodes, one `reset` per episode.
-
-    The recorder calls `reset` once per episode, then, at every step, `act(observation)` followed by
-    `step_spec()`, and stores with that step's frame the task string and the goal of `step_spec()`, or of
-    the episode's `EpisodeSpec` when it returns `None`. A demonstrator whose intent changes within an
-    episode (Sine reverses at the wave's ends) returns the spec of what the step just acted did, so every
-    frame's label describes its own action. `goal_names` and `goal_units` describe the `goal` vector.
-    """
-
-    #: Names of the entries of `EpisodeSpec.goal`, in order.
-    goal_names: tuple[str, ...] = ()
-    #: Unit of each entry of `EpisodeSpec.goal` (see `VectorFeature.units`); empty when not given.
-    goal_units: tuple[str, ...] = ()
-    #: What the goal vector is, for the dataset card.
-    goal_description: str = "the hidden goal or style parameters"
-
-    def goal_feature(self) -> VectorFeature:
-        """The `goal` vector's names, units (`"?"` when `goal_units` is not given) and description."""
-        units = self.goal_units or ("?",) * len(self.goal_names)
-        return VectorFeature(self.goal_description, tuple(self.goal_names), tuple(units))
-
-    @abc.abstractmethod
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        """Plan one episode from the env's first observation and return what it will demonstrate."""
-
-    @abc.abstractmethod
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """Return the demonstrated action for the current observation."""
-
-    def step_spec(self) -> EpisodeSpec | None:
-        """Task and goal of the step that `act` just demonstrated, when they differ from the episode's
-        `EpisodeSpec` (e.g. after a reversal); `None` (the default) keeps the episode's."""
-        return None
+from lerobot_latent.foundations.operator_contract import (
+    TASK_ENV_ID,
+    OperatorConfig,
+    TaskView,
+    default_operator_config,
+)
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.task_contract import Demonstrator, VectorFeature
 
 
 @dataclass
@@ -184,6 +103,7 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
             "max_episode_steps": self.episode_length,
             "render_mode": self.render_mode,
             "operator": self.operator if self.has_operator else None,
+            "view": self.make_view if self.has_operator else None,
             "operator_axes": self.operator_axes,
             "num_modes": self.num_modes,
             "participant": self.participant,
@@ -197,6 +117,10 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
     @abc.abstractmethod
     def make_demonstrator(self) -> Demonstrator:
         """The scripted demonstrator that records this task."""
+
+    @abc.abstractmethod
+    def make_view(self) -> TaskView:
+        """What the simulated operator sees of this task (its goal, the watched point, success)."""
 
     def vector_features(self, env: gym.Env) -> dict[str, VectorFeature]:
         """Names, units and meaning of the state, action and environment-state vectors, by dataset key

@@ -3,7 +3,7 @@
 `LatentGamepadTeleop` (`latent_gamepad`, wrapping LeRobot's pygame `GamepadController`) and
 `LatentKeyboardTeleop` (`latent_keyboard`, wrapping LeRobot's pynput `KeyboardTeleop`) read their device
 and return what an env's operator returns (`OperatorInput`): stick axes in [-1, 1] and the buttons
-(gripper, mode, done) of `lerobot_latent.interfaces.operator_input.BUTTONS`.
+(gripper, mode, done) of `lerobot_latent.foundations.operator_input.BUTTONS`.
 
 Each raw reading goes through the same mapping (`map_axes`): pick and invert device axes (`axis_map`,
 `invert`), a deadband rescaled so the output is continuous (`deadband`), a gain (`scale`), then clipping.
@@ -28,8 +28,8 @@ import numpy as np
 from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.teleoperators.teleoperator import Teleoperator
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, DONE, GRIPPER, MODE
-from lerobot_latent.operators.base import OperatorInput
+from lerobot_latent.foundations.operator_contract import OperatorInput
+from lerobot_latent.foundations.operator_input import BUTTONS, DONE, GRIPPER, MODE
 
 #: How to pick each device in `lerobot-latent-teleop`.
 TELEOP_FLAGS = {"gamepad": "--teleop.type=gamepad", "keyboard": "--teleop.type=keyboard"}

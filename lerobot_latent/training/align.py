@@ -5,7 +5,7 @@ Example:
         --dataset.repo_id=local/robosuite_feed --dataset.root=DIR --output_dir=outputs/train/cvae_aligned
 
 Estimates each latent axis's task-space motion over the dataset's states and rotates the stick axes
-onto the task's designated directions (orthogonal Procrustes, `lerobot_latent.training.alignment`). The
+onto the task's designated directions (orthogonal Procrustes, `lerobot_latent.training.stick_alignment`). The
 aligned checkpoint is written to `<output_dir>/pretrained_model/` (the input is never modified), with
 `alignment.json`: the alignment error before and after (mean angle between each stick axis's motion and
 its direction, degrees) and the rotation.
@@ -25,11 +25,11 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import OBS_STATE
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.cli import OutputExistsError, run_cli
-from lerobot_latent.evaluation.decoder import LatentDecoder
-from lerobot_latent.teleop.checkpoint import load_checkpoint
-from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
+from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
+from lerobot_latent.foundations.cli import OutputExistsError, run_cli
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.training.data import load_columns
+from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.train import PRETRAINED_MODEL_DIR, open_dataset
 
 ALIGNMENT_FILE = "alignment.json"

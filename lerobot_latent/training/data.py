@@ -13,7 +13,7 @@ from lerobot.datasets.compute_stats import get_feature_stats
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from torch import Tensor
 
-from lerobot_latent.cli import InputMissingError
+from lerobot_latent.foundations.cli import InputMissingError
 
 
 def load_columns(dataset: LeRobotDataset, keys: list[str]) -> dict[str, Tensor]:

@@ -28,14 +28,13 @@ from lerobot.configs.default import DatasetConfig
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_latent.checkpoints.validation import (
+from lerobot_latent.checkpoints.validation import parse_policy_config, validate_checkpoint
+from lerobot_latent.foundations.checkpoint_files import (
     check_latent_action_dir,
-    parse_policy_config,
     resolve_checkpoint_dir,
     root_cause,
-    validate_checkpoint,
 )
-from lerobot_latent.cli import OutputExistsError, run_cli
+from lerobot_latent.foundations.cli import OutputExistsError, run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 from lerobot_latent.training.trainer import TrainResult, train_latent_policy

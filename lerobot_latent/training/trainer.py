@@ -17,7 +17,6 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.utils import dataset_to_policy_features
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.processor import PolicyProcessorPipeline
-from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
 from lerobot.utils.constants import ACTION
 from torch import Tensor
 from tqdm import tqdm
@@ -27,6 +26,7 @@ from lerobot_latent.policies.latent_action.modeling_latent_action import (
     gripper_affine,
     normalized_zero_action,
 )
+from lerobot_latent.policies.latent_action.processor_latent_action import unnormalize_action
 from lerobot_latent.training.data import finite_columns, split_by_episode
 from lerobot_latent.training.pca import fit_pca
 
@@ -52,16 +52,6 @@ def check_checkpoint_features(config: LatentActionConfig, dataset: LeRobotDatase
                 f"'{dataset.repo_id}' has {tuple(dataset_features[key].shape)}. Train a new policy "
                 "(--policy.type=latent_action) for this dataset instead of --policy.path."
             )
-
-
-def unnormalize_action(postprocessor: PolicyProcessorPipeline, action: Tensor) -> Tensor:
-    """Actions back in dataset units, with the postprocessor's unnormalizer only (no safety clipping)."""
-    unnormalize = PolicyProcessorPipeline(
-        steps=[postprocessor.steps[0]],
-        to_transition=policy_action_to_transition,
-        to_output=transition_to_policy_action,
-    )
-    return unnormalize(action)
 
 
 @torch.no_grad()

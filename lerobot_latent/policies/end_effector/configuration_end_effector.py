@@ -10,7 +10,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim.optimizers import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
 
 ROBOTS = ("panda", "planar")
 #: HARMONIC's eating study (Newman et al. 2018): a Kinova Mico driven by one 2-axis stick in three modes.
@@ -35,8 +35,8 @@ class EndEffectorConfig(PreTrainedConfig):
     controlled point, a few components at a time: the current mode maps each stick axis onto one twist
     component. The mode button (`observation.buttons[1]`, rising edge) cycles the modes; after a switch the
     arm holds still for `switch_dwell_s`. The twist becomes joint velocities through a damped pseudo-inverse
-    of the Jacobian of the policy's own kinematic model (`lerobot_latent.interfaces.arm_models`). Components
-    that the current mode does not drive are held at zero velocity (e.g. the orientation while translating).
+    of the Jacobian of the policy's own kinematic model (`arm_models` in this folder). Components that the
+    current mode does not drive are held at zero velocity (e.g. the orientation while translating).
     For 8-dimensional robosuite actions the last entry is the gripper: it holds the gripper button's last
     press (+1 after close, -1 after open, 0 before any press; `latch_gripper`), as `latent_action`'s
     `gripper_action_index` does, so one press closes (or opens) the gripper fully.

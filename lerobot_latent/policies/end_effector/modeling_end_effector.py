@@ -18,7 +18,8 @@ from huggingface_hub import ModelCard
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor
 
-from lerobot_latent.interfaces.arm_models import (
+from lerobot_latent.foundations.operator_input import BUTTONS, GRIPPER, MODE, latch_gripper
+from lerobot_latent.policies.end_effector.arm_models import (
     PANDA_COMPONENTS,
     PLANAR_COMPONENTS,
     ArmModel,
@@ -26,10 +27,9 @@ from lerobot_latent.interfaces.arm_models import (
     PlanarArmModel,
     joint_velocity,
 )
-from lerobot_latent.interfaces.model_card import make_interface_model_card
-from lerobot_latent.interfaces.modes import ModeMap, ModeSwitcher
-from lerobot_latent.interfaces.operator_input import BUTTONS, GRIPPER, MODE, latch_gripper
 from lerobot_latent.policies.end_effector.configuration_end_effector import EndEffectorConfig
+from lerobot_latent.policies.end_effector.model_card import make_interface_model_card
+from lerobot_latent.policies.end_effector.modes import ModeMap, ModeSwitcher
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
 

@@ -87,7 +87,7 @@ class LatentActionConfig(PreTrainedConfig):
         gripper_action_index: The action entry the operator's gripper button drives (e.g. 7, the
             robosuite tasks' gripper button), or `None` for none (the decoder decides every entry). The
             entry holds the last pressed state (+1 after a close press, -1 after an open press, 0 before
-            any; `lerobot_latent.interfaces.operator_input.latch_gripper`), clipped into the action
+            any; `lerobot_latent.foundations.operator_input.latch_gripper`), clipped into the action
             limits, also while the stick rests in the deadband; the same on both paths (`select_action`,
             whose state `reset()` clears, and `LatentController.step(..., gripper=state)`).
         action_min: Lowest allowed action per dimension, in action units. `None` takes the demonstrated

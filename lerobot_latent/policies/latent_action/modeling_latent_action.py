@@ -31,7 +31,7 @@ from lerobot.processor import NormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
-from lerobot_latent.interfaces.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
+from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
 from lerobot_latent.policies.latent_action.model_card import make_model_card
 from lerobot_latent.policies.latent_action.processor_latent_action import action_limits

@@ -32,7 +32,7 @@ from lerobot.utils.constants import (
     POLICY_PREPROCESSOR_DEFAULT_NAME,
 )
 
-from lerobot_latent.interfaces.operator_input import OperatorInputStep
+from lerobot_latent.foundations.operator_input import OperatorInputStep
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
 
 
@@ -145,3 +145,13 @@ def make_latent_action_pre_post_processors(
             to_output=transition_to_policy_action,
         ),
     )
+
+
+def unnormalize_action(postprocessor: PolicyProcessorPipeline, action: torch.Tensor) -> torch.Tensor:
+    """Actions back in dataset units, with the postprocessor's unnormalizer only (no safety clipping)."""
+    unnormalize = PolicyProcessorPipeline(
+        steps=[postprocessor.steps[0]],
+        to_transition=policy_action_to_transition,
+        to_output=transition_to_policy_action,
+    )
+    return unnormalize(action)

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.utils.constants import OBS_ENV_STATE
 
-from lerobot_latent.interfaces.belief import ASSIST_TARGETS
 from lerobot_latent.policies.end_effector.configuration_end_effector import EndEffectorConfig
+from lerobot_latent.policies.shared_autonomy.belief import ASSIST_TARGETS
 
 #: Weight α of the assistive twist in the command `(1 - α) · human + α · assistive`. The paper: "High
 #: Assist ... the assistive action was given twice the weight of the human's input" (α = 2/3); Low Assist is
@@ -28,7 +28,7 @@ class SharedAutonomyConfig(EndEffectorConfig):
 
     The operator's stick goes through the same mode-switching twist mapping as `end_effector` (every field
     of `EndEffectorConfig` applies). The robot keeps a belief over the task's discrete goals, read from the
-    observation, updated every step from the operator's commanded twist (`lerobot_latent.interfaces.belief`:
+    observation, updated every step from the operator's commanded twist (`belief` in this folder:
     a Boltzmann likelihood of the input's direction towards each goal), and commands
     `(1 - α) · human twist + α · assistive twist`, with `α` from `assistance` (`ASSISTANCE_WEIGHTS`). The
     assistive twist moves the controlled point towards the goal (orientation held). The belief restarts

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from lerobot_latent.interfaces.belief import assistive_velocity, update_belief
 from lerobot_latent.policies.end_effector.modeling_end_effector import EndEffectorPolicy, to_rows
+from lerobot_latent.policies.shared_autonomy.belief import assistive_velocity, update_belief
 from lerobot_latent.policies.shared_autonomy.configuration_shared_autonomy import SharedAutonomyConfig
 
 

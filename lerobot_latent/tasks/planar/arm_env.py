@@ -7,8 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from lerobot_latent.tasks.base import VectorFeature
-from lerobot_latent.tasks.planar import kinematics
+import lerobot_latent.tasks.planar.kinematics as kinematics
+from lerobot_latent.foundations.task_contract import VectorFeature
 
 
 class PlanarArmEnv(gym.Env):

@@ -9,8 +9,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from lerobot_latent.tasks.base import Demonstrator, EpisodeSpec
-from lerobot_latent.tasks.planar import kinematics
+import lerobot_latent.tasks.planar.kinematics as kinematics
+from lerobot_latent.foundations.task_contract import Demonstrator, EpisodeSpec
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
 from lerobot_latent.tasks.planar.sine import HOME_POSTURE
 from lerobot_latent.tasks.planar.speed import SpeedProfile

@@ -8,7 +8,10 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+import lerobot_latent.tasks.planar.views as views
+from lerobot_latent.foundations.operator_contract import TaskView
+from lerobot_latent.foundations.task_contract import Demonstrator
+from lerobot_latent.tasks.base import LatentTaskConfig
 
 
 def _state_action_features(dim: int) -> dict[str, PolicyFeature]:
@@ -92,6 +95,9 @@ class PlanarSineEnvConfig(PlanarTaskConfig):
 
         return SineDemonstrator(speed_range=(self.speed_min, self.speed_max))
 
+    def make_view(self) -> TaskView:
+        return views.SineView()
+
 
 @EnvConfig.register_subclass("planar_rotate")
 @dataclass
@@ -122,6 +128,9 @@ class PlanarRotateEnvConfig(PlanarTaskConfig):
 
         return RotateDemonstrator(speed_range=(self.speed_min, self.speed_max))
 
+    def make_view(self) -> TaskView:
+        return views.RotateView()
+
 
 @EnvConfig.register_subclass("planar_circle")
 @dataclass
@@ -143,6 +152,9 @@ class PlanarCircleEnvConfig(PlanarTaskConfig):
         from lerobot_latent.tasks.planar.circle import CircleDemonstrator
 
         return CircleDemonstrator(speed_range=(self.speed_min, self.speed_max))
+
+    def make_view(self) -> TaskView:
+        return views.CircleView()
 
 
 @EnvConfig.register_subclass("planar_reach")
@@ -168,3 +180,6 @@ class PlanarReachEnvConfig(PlanarTaskConfig):
         from lerobot_latent.tasks.planar.reach import ReachDemonstrator
 
         return ReachDemonstrator(speed=self.speed)
+
+    def make_view(self) -> TaskView:
+        return views.ReachView()

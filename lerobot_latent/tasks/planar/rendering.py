@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lerobot_latent.tasks.planar import kinematics  # noqa: E402
+import lerobot_latent.tasks.planar.kinematics as kinematics  # noqa: E402
 
 
 def draw_arms(ax: plt.Axes, env, q: np.ndarray, color: str = "tab:blue", alpha: float = 1.0) -> None:

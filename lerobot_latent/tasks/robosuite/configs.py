@@ -2,7 +2,7 @@
 
 This module imports neither robosuite nor `robosuite_tasks`, so registering the configs costs LeRobot's
 CLIs nothing; `robosuite_tasks` (which registers the tasks with robosuite and gymnasium) is imported only
-when an env (`lerobot_latent.operators.env.make_task_env`) or a demonstrator is made. New tasks (e.g.
+when an env (`lerobot_latent.operators.env.make_task_env`), a demonstrator or a view is made. New tasks (e.g.
 Cook, Grasp) subclass `RobosuiteTaskConfig` and extend `gym_kwargs` with `{**super().gym_kwargs, ...}`,
 so the time limit, render mode and operator reach them too.
 """
@@ -11,11 +11,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from lerobot_latent.tasks.base import Demonstrator, LatentTaskConfig
+from lerobot_latent.foundations.operator_contract import TaskView
+from lerobot_latent.foundations.task_contract import Demonstrator, VectorFeature
+from lerobot_latent.tasks.base import LatentTaskConfig
+from lerobot_latent.tasks.robosuite.demonstrator import ScriptedDemonstrator
 
 #: Arm joint positions plus the gripper opening; arm joint velocities plus the gripper button.
 STATE_DIM = ACTION_DIM = 8
@@ -62,6 +66,13 @@ class RobosuiteTaskConfig(LatentTaskConfig):
     def robot_type(self) -> str:
         return "panda"
 
+    def vector_features(self, env: gym.Env) -> dict[str, VectorFeature]:
+        """The env's `VectorLayout`s (robosuite_tasks' own terms) as `VectorFeature`s."""
+        return {
+            key: VectorFeature(layout.description, layout.names, layout.units)
+            for key, layout in super().vector_features(env).items()
+        }
+
     @property
     def task_gym_id(self) -> str:
         return f"robosuite_tasks/{self.task}"
@@ -104,7 +115,12 @@ class RobosuiteFeedConfig(RobosuiteTaskConfig):
     def make_demonstrator(self) -> Demonstrator:
         from robosuite_tasks.demonstrators import FeedDemonstrator
 
-        return FeedDemonstrator()
+        return ScriptedDemonstrator(FeedDemonstrator())
+
+    def make_view(self) -> TaskView:
+        from lerobot_latent.tasks.robosuite.views import FeedView
+
+        return FeedView()
 
 
 @EnvConfig.register_subclass("robosuite_pour")
@@ -140,7 +156,12 @@ class RobosuitePourConfig(RobosuiteTaskConfig):
     def make_demonstrator(self) -> Demonstrator:
         from robosuite_tasks.demonstrators import PourDemonstrator
 
-        return PourDemonstrator()
+        return ScriptedDemonstrator(PourDemonstrator())
+
+    def make_view(self) -> TaskView:
+        from lerobot_latent.tasks.robosuite.views import PourView
+
+        return PourView()
 
 
 #: Objects of `robosuite_grasp` (`robosuite_tasks.grasp_objects.DESIGNS`, listed here without robosuite).
@@ -196,7 +217,12 @@ class RobosuiteGraspConfig(RobosuiteTaskConfig):
     def make_demonstrator(self) -> Demonstrator:
         from robosuite_tasks.grasp_demonstrator import GraspDemonstrator
 
-        return GraspDemonstrator()
+        return ScriptedDemonstrator(GraspDemonstrator())
+
+    def make_view(self) -> TaskView:
+        from lerobot_latent.tasks.robosuite.views import GraspView
+
+        return GraspView()
 
 
 # --- robosuite_cook -------------------------------------------------------------------------------
@@ -248,4 +274,9 @@ class RobosuiteCookConfig(RobosuiteTaskConfig):
     def make_demonstrator(self) -> Demonstrator:
         from robosuite_tasks.cook_demonstrator import CookDemonstrator
 
-        return CookDemonstrator()
+        return ScriptedDemonstrator(CookDemonstrator())
+
+    def make_view(self) -> TaskView:
+        from lerobot_latent.tasks.robosuite.views import CookView
+
+        return CookView()

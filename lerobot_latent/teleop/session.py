@@ -46,10 +46,10 @@ from lerobot.utils.utils import init_logging
 from tqdm import tqdm
 
 import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env types)
-from lerobot_latent.checkpoints.validation import refuse_unsafe_processors
-from lerobot_latent.cli import run_cli
-from lerobot_latent.interfaces.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
-from lerobot_latent.operators.base import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
+from lerobot_latent.foundations.cli import run_cli
+from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig

@@ -21,7 +21,7 @@ from lerobot.envs.utils import env_to_policy_features
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
 import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env types)
-from lerobot_latent.cli import run_cli
+from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.policies.end_effector import EndEffectorConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 

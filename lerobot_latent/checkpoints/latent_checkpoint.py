@@ -14,11 +14,8 @@ from lerobot.processor.converters import (
 )
 from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PREPROCESSOR_DEFAULT_NAME
 
-from lerobot_latent.checkpoints.validation import (
-    check_latent_action_dir,
-    resolve_checkpoint_dir,
-    validate_checkpoint,
-)
+from lerobot_latent.checkpoints.validation import validate_checkpoint
+from lerobot_latent.foundations.checkpoint_files import check_latent_action_dir, resolve_checkpoint_dir
 from lerobot_latent.policies.latent_action import LatentActionPolicy
 
 __all__ = ["LatentCheckpoint", "check_latent_action_dir", "load_checkpoint", "resolve_checkpoint_dir"]

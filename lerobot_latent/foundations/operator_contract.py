@@ -3,16 +3,21 @@
 A task describes itself to the operator in *task space* (`OperatorView`): the point the person watches
 (the fork tip, the planar end effector, ...) and where they want it to go, from the episode's hidden
 goal. The operator answers with the input of a joystick and its buttons (`OperatorInput`); the env
-wrapper carries it to the policy (`lerobot_latent.interfaces.operator_input`).
+wrapper carries it to the policy (`lerobot_latent.foundations.operator_input`).
 """
 
 from __future__ import annotations
 
 import abc
+import importlib
+import importlib.util
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import draccus
+import gymnasium as gym
 import numpy as np
 
 
@@ -48,7 +53,7 @@ class OperatorInput:
 
     Attributes:
         latent: Stick axes in `[-1, 1]`, shape `(axes,)`.
-        buttons: `(gripper, mode, done)`, see `lerobot_latent.interfaces.operator_input.BUTTONS`.
+        buttons: `(gripper, mode, done)`, see `lerobot_latent.foundations.operator_input.BUTTONS`.
     """
 
     latent: np.ndarray
@@ -97,3 +102,57 @@ class NoOperatorConfig(OperatorConfig):
 
     def make(self, axes: int, num_modes: int, seed: int, step_s: float | None = None) -> None:
         return None
+
+
+class TaskView(abc.ABC):
+    """How a person sees one task: the episode's goal, the task-space view and the success check."""
+
+    @abc.abstractmethod
+    def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
+        """Choose (planar) or read (robosuite) the episode's goal, once the env has been reset."""
+
+    @abc.abstractmethod
+    def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
+        """What the person sees now."""
+
+    @abc.abstractmethod
+    def end_effector(self, env: gym.Env) -> np.ndarray:
+        """The point whose path is the trajectory (planar end effector, box center, fork tip, lip)."""
+
+    def position(self, env: gym.Env) -> np.ndarray:
+        """`OperatorView.position` in the env's current state (default: the end effector); the expert's
+        oracle reads it with the arm moved by a candidate action."""
+        return self.end_effector(env)
+
+    def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
+        """Whether the episode counts as a success now (default: the task's own check)."""
+        return bool(info["is_success"])
+
+
+#: The gymnasium id of `make_task_env` (registered by `lerobot_latent.tasks`).
+TASK_ENV_ID = "lerobot_latent/Task-v0"
+#: The operator type of every task config unless `--env.operator.type` says otherwise, and its module.
+DEFAULT_OPERATOR = "rational"
+DEFAULT_OPERATOR_MODULE = "lerobot_latent.operators.rational"
+
+
+def default_operator_config() -> OperatorConfig:
+    """The default operator's config (`DEFAULT_OPERATOR`), looked up by name in the registry.
+
+    If its module does not exist (a checkout without the simulated operators) there is no operator, and a
+    warning says so; if the module exists but registers no such type, that is an error.
+    """
+    if DEFAULT_OPERATOR not in OperatorConfig.get_known_choices():
+        if importlib.util.find_spec(DEFAULT_OPERATOR_MODULE) is None:
+            logging.warning(
+                f"{DEFAULT_OPERATOR_MODULE} is not installed: task envs carry no operator by default "
+                "(pass --env.operator.type=... to choose one)."
+            )
+            return NoOperatorConfig()
+        importlib.import_module(DEFAULT_OPERATOR_MODULE)
+    if DEFAULT_OPERATOR not in OperatorConfig.get_known_choices():
+        raise ValueError(
+            f"{DEFAULT_OPERATOR_MODULE} registers no operator type {DEFAULT_OPERATOR!r}; known types: "
+            f"{sorted(OperatorConfig.get_known_choices())}."
+        )
+    return OperatorConfig.get_choice_class(DEFAULT_OPERATOR)()

@@ -12,8 +12,10 @@ from torch import Tensor, nn
 
 from lerobot_latent.policies.latent_action import LatentActionPolicy
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, logistic_input
-from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
-from lerobot_latent.training.trainer import unnormalize_action
+from lerobot_latent.policies.latent_action.processor_latent_action import (
+    LatentActionSafetyStep,
+    unnormalize_action,
+)
 
 
 def _affine(function, dim: int) -> tuple[Tensor, Tensor]:

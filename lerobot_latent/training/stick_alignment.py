@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from lerobot_latent.evaluation.decoder import LatentDecoder
+from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.tasks.planar import kinematics
 
 #: `task_position(env, q)`: the task-space point a person watches, for a batch of states `(B, n)`.

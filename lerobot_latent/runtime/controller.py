@@ -17,9 +17,9 @@ import torch
 from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 
+from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint, load_checkpoint
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
-from lerobot_latent.teleop.checkpoint import LatentCheckpoint, load_checkpoint
 
 
 def _affine_of(step, key: str, dim: int, is_action: bool) -> tuple[np.ndarray, np.ndarray]:

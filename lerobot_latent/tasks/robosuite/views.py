@@ -1,22 +1,16 @@
-"""What a person sees of each task: the hidden goal and the task-space view an operator watches.
+"""What a person sees of each robosuite task: the hidden goal and the task-space view they watch.
 
-One small class per task, all in this module. A view is made per env instance (`task_view`), chooses or
-reads the episode's goal at `reset`, and turns every observation into an `OperatorView`:
+One small class per task; each task config names its view (`LatentTaskConfig.make_view`). A view is made
+per env instance, reads the episode's goal at `reset`, and turns every observation into an `OperatorView`:
 
 | task | goal (per episode) | view position | target |
 |---|---|---|---|
-| Sine | a point on the wave, x uniform on the wave | end effector (x, y) | the point |
-| Rotate | a box angle, uniform in ±`ROTATE_GOAL_RANGE` rad | box angle (rad) | the angle |
-| Circle | a point of the annulus sector (radius and angle uniform) | end effector | the point |
-| Reach | a point of the task's goal region (`GoalRegion.sample`) | end effector | the point |
 | Feed | the intended morsel (`info["goal"]`) | fork tip | nearest point of the region above it |
 | Pour | the env's bowl and fraction (`info["goal"]`) | lip (x, y, z) and tilt | carry, pour, level |
 | Cook | bowl, bin, flour fraction and place (`info["goal"]`) | pour point and hand rotation | `CookView` |
 | Grasp | the intended style (`info["goal"]`) | grip point, pitch, opening | pre-grasp, grasp, close, lift |
 
-Planar goals are drawn from the wrapper's goal generator (seeded by `reset(seed=...)`) and never closer to
-the start than three tolerances; planar success is the goal reached within its tolerance. The robosuite
-tasks keep their own goal and success check (`info["is_success"]`).
+The tasks keep their own goal and success check (`info["is_success"]`).
 
 Pour has three phases. *Carry*: the lip to `POUR_HEIGHT` above the bowl's rim, cup upright.
 *Pour*: keep the lip there and tilt towards `POUR_TILT`, until the fraction that has left the cup reaches
@@ -39,21 +33,16 @@ object the person wants no other opening than the one they see.
 
 from __future__ import annotations
 
-import abc
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lerobot_latent.operators.base import OperatorView
+from lerobot_latent.foundations.operator_contract import OperatorView, TaskView
+from robosuite_tasks.cook import APPLE_RADIUS, BIN_HEIGHT, SHELF_CENTER, SUBTASKS
+from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM
 
-#: Goal tolerance of the planar tasks with an end-effector goal (link lengths are 1).
-PLANAR_TOLERANCE = 0.1
-#: Goal tolerance of Rotate, rad.
-ROTATE_TOLERANCE = 0.05
-#: Rotate's goal angles: uniform in ±this (the demonstrations reach ±0.7 rad).
-ROTATE_GOAL_RANGE = 0.6
 #: Feed: how far inside the hover band's ends (as a fraction of its height) the target stays.
 FEED_BAND_MARGIN = 0.2
 #: Pour: lip height above the bowl's rim while pouring (m), pouring tilt (rad), tilt scale (m/rad),
@@ -68,87 +57,6 @@ GRASP_STANDOFF, GRASP_LIFT, OPENING_SCALE = 0.085, 0.13, 0.5
 #: how long the fingers must be seen holding (or have lost) the object before the person believes it, s.
 OPEN_OPENING, GRASP_SETTLE_S = 0.08, 0.25
 GRASP_REACH_TOLERANCE, GRASP_TOLERANCE, GRASP_LIFT_TOLERANCE = 0.02, 0.01, 0.02
-
-
-class TaskView(abc.ABC):
-    """How a person sees one task: the episode's goal, the task-space view and the success check."""
-
-    @abc.abstractmethod
-    def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
-        """Choose (planar) or read (robosuite) the episode's goal, once the env has been reset."""
-
-    @abc.abstractmethod
-    def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
-        """What the person sees now."""
-
-    @abc.abstractmethod
-    def end_effector(self, env: gym.Env) -> np.ndarray:
-        """The point whose path is the trajectory (planar end effector, box center, fork tip, lip)."""
-
-    def position(self, env: gym.Env) -> np.ndarray:
-        """`OperatorView.position` in the env's current state (default: the end effector); the expert's
-        oracle reads it with the arm moved by a candidate action."""
-        return self.end_effector(env)
-
-    def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
-        """Whether the episode counts as a success now (default: the task's own check)."""
-        return bool(info["is_success"])
-
-
-class PlanarGoalView(TaskView):
-    """A planar task whose goal is a point (or angle) the person wants the task-space position to reach."""
-
-    tolerance = PLANAR_TOLERANCE
-
-    def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
-        start = self.position(env)
-        while True:
-            goal = np.asarray(self.sample_goal(env, rng), dtype=np.float64)
-            if np.linalg.norm(goal - start) >= 3 * self.tolerance:
-                self.goal = goal
-                return goal.astype(np.float32)
-
-    def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
-        return OperatorView(position=self.position(env), target=self.goal.copy(), tolerance=self.tolerance)
-
-    def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
-        return bool(np.linalg.norm(view.position - view.target) <= view.tolerance)
-
-    def end_effector(self, env: gym.Env) -> np.ndarray:
-        return np.asarray(env.end_effectors()[0], dtype=np.float64)
-
-    @abc.abstractmethod
-    def sample_goal(self, env: gym.Env, rng: np.random.Generator) -> np.ndarray:
-        """One candidate goal."""
-
-
-class SineView(PlanarGoalView):
-    def sample_goal(self, env: gym.Env, rng: np.random.Generator) -> np.ndarray:
-        return env.wave.point(rng.uniform(env.wave.x_min, env.wave.x_max))
-
-
-class CircleView(PlanarGoalView):
-    def sample_goal(self, env: gym.Env, rng: np.random.Generator) -> np.ndarray:
-        a, margin = env.annulus, 0.1
-        return a.point(rng.uniform(a.r_min, a.r_max), rng.uniform(a.angle_min + margin, a.angle_max - margin))
-
-
-class ReachView(PlanarGoalView):
-    def sample_goal(self, env: gym.Env, rng: np.random.Generator) -> np.ndarray:
-        return env.region.sample(rng)
-
-
-class RotateView(PlanarGoalView):
-    tolerance = ROTATE_TOLERANCE
-
-    def sample_goal(self, env: gym.Env, rng: np.random.Generator) -> np.ndarray:
-        return np.array([rng.uniform(-ROTATE_GOAL_RANGE, ROTATE_GOAL_RANGE)])
-
-    def position(self, env: gym.Env) -> np.ndarray:
-        return np.array([float(env.box_pose()[1])])
-
-    def end_effector(self, env: gym.Env) -> np.ndarray:
-        return np.asarray(env.box_pose()[0], dtype=np.float64)
 
 
 class FeedView(TaskView):
@@ -181,7 +89,6 @@ class PourView(TaskView):
     """The lip and the cup's tilt through the carry, pour and level phases (module docstring)."""
 
     def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
-        from robosuite_tasks.pour import BOWL_HEIGHT
 
         task = env.task_env
         self.above = task.bowl_position() + [0.0, 0.0, BOWL_HEIGHT + POUR_HEIGHT]
@@ -251,7 +158,6 @@ class CookView(TaskView):
     """
 
     def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
-        from robosuite_tasks.cook import SUBTASKS
 
         task = env.task_env
         self.home_rotation = task.site_pose(task.grip_site)[1]
@@ -297,8 +203,7 @@ class CookView(TaskView):
         self, task: Any, name: str, phase: str, position: np.ndarray, info: dict[str, Any]
     ) -> tuple[np.ndarray, float, float, bool]:
         """The target, tolerance and gripper wish of one sub-goal, and whether it is reached."""
-        from robosuite_tasks.cook import APPLE_RADIUS, BIN_HEIGHT, SHELF_CENTER
-        from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM
+        from robosuite_tasks.pour import BOWL_HEIGHT
 
         index = ("eggs", "flour", "apple").index(name)
         held = task.held == index
@@ -462,27 +367,3 @@ class GraspView(TaskView):
     def end_effector(self, env: gym.Env) -> np.ndarray:
         task = env.task_env
         return task.site_pose(task.grip_site)[0]
-
-
-#: Planar env classes and robosuite task classes (by name) -> their view.
-VIEWS: dict[str, type[TaskView]] = {
-    "PlanarSineEnv": SineView,
-    "PlanarRotateEnv": RotateView,
-    "PlanarCircleEnv": CircleView,
-    "PlanarReachEnv": ReachView,
-    "Feed": FeedView,
-    "Pour": PourView,
-    "Cook": CookView,
-    "Grasp": GraspView,
-}
-
-
-def task_view(env: gym.Env) -> TaskView:
-    """A new view of the (unwrapped) task env; robosuite tasks are looked up by their task class."""
-    name = type(getattr(env, "task_env", env)).__name__
-    if name not in VIEWS:
-        raise ValueError(
-            f"No operator view for task {name!r}: add one to lerobot_latent.operators.views.VIEWS "
-            f"(known: {sorted(VIEWS)}), or evaluate without an operator (--env.operator.type=none)."
-        )
-    return VIEWS[name]()

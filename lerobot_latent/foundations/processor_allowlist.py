@@ -9,7 +9,7 @@ dotted path a `"class"` entry names, before it checks the type: a shared checkpo
 Every pipeline of the project is built from the steps below. An interface policy that adds a step
 registers its name here, with the project module that defines it:
 
-    from lerobot_latent.checkpoints.allowlist import allow_processor_step
+    from lerobot_latent.foundations.processor_allowlist import allow_processor_step
     allow_processor_step("end_effector_command", "lerobot_latent.interfaces.end_effector")
 """
 
@@ -31,7 +31,7 @@ ALLOWED_PROCESSOR_STEPS: dict[str, str] = {
     "unnormalizer_processor": "lerobot.processor.normalize_processor",
     # The project's steps.
     "latent_action_safety": "lerobot_latent.policies.latent_action.processor_latent_action",
-    "operator_input": "lerobot_latent.interfaces.operator_input",
+    "operator_input": "lerobot_latent.foundations.operator_input",
 }
 
 #: Keys a step entry of a processor JSON may have (LeRobot writes exactly these).
