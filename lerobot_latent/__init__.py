@@ -1,15 +1,18 @@
 """lerobot-latent: learned latent actions (Losey et al., ICRA 2020) as a LeRobot policy plugin.
 
-- `lerobot_latent.policies.latent_action`: the policy (PCA, AE, VAE, cAE, cVAE).
-- `lerobot_latent.training`: the fast in-memory trainer (`lerobot-latent-train`).
-- `lerobot_latent.teleop`: the real-time joystick path (`LatentController`).
-- `lerobot_latent.tasks`: planar simulations and their scripted demonstrators.
-- `lerobot_latent.recording`: demonstrations into LeRobot datasets (`lerobot-latent-record`).
-- `lerobot_latent.checkpoints`: checks run before loading a checkpoint (`lerobot-latent-check-checkpoint`).
-- `lerobot_latent.operators`: simulated operators and the env wrapper that puts one in every task.
-- `lerobot_latent.interfaces`: the operator-input path and the baseline interfaces' building blocks.
-- `lerobot_latent.evaluation`: the paper's §V (`lerobot-latent-reproduce`).
-- `lerobot_latent.studies`: the paper's user studies in silico (`lerobot-latent-study`).
+Rooms, from the ground floor up (each imports only rooms below it):
+
+- `foundations`: contracts of tasks and operators, the operator-input path, checkpoint-file gate, CLI errors.
+- `tasks`: planar simulations and the robosuite adapter (configs, demonstrators, operator views).
+- `policies`: `latent_action` (PCA, AE, VAE, cAE, cVAE) and the baselines `end_effector`, `shared_autonomy`.
+- `checkpoints`: checks and loading of checkpoints (`lerobot-latent-check-checkpoint`, `-make-interface`).
+- `runtime`: the decoder at run time (`LatentController`, the evaluation's decoders).
+- `operators`: simulated people and the env wrapper that puts one in every task.
+- `recording`: demonstrations into LeRobot datasets (`lerobot-latent-record`).
+- `training`: the fast trainer (`lerobot-latent-train`) and the stick alignment (`lerobot-latent-align`).
+- `coverage`: how far states are from the demonstrations.
+- `evaluation`: the paper's §V (`lerobot-latent-reproduce`).
+- `studies`, `teleop`, `demo`: the user studies in silico, interactive sessions, `make demo`.
 """
 
 from typing import Any

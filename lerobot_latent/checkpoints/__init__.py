@@ -1,4 +1,6 @@
-"""Checkpoints: the processor-step allowlist and the checks our loaders run before LeRobot's."""
+"""Checkpoints: the checks our loaders run before LeRobot's, loading a latent_action checkpoint, and the
+CLIs that check one (`lerobot-latent-check-checkpoint`) and make an interface's
+(`lerobot-latent-make-interface`)."""
 
 from lerobot_latent.checkpoints.validation import (
     checkpoint_problems,
