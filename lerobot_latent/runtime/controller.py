@@ -13,27 +13,22 @@ from math import isfinite
 from pathlib import Path
 
 import numpy as np
-import torch
 from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 
 from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint, load_checkpoint
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
-from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep
+from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep, probe_affine
 
 
 def _affine_of(step, key: str, dim: int, is_action: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Per-dimension (scale, offset) of a LeRobot (un)normalizer step, probed at 0 and 1.
-
-    Every LeRobot normalization mode is affine per dimension, so two probes recover it exactly.
-    """
-    probes = torch.stack([torch.zeros(dim), torch.ones(dim)])
+    """Per-dimension (scale, offset) of a LeRobot (un)normalizer step (`probe_affine`)."""
     if is_action:
-        values = step._normalize_action(probes, inverse=isinstance(step, UnnormalizerProcessorStep))
+        inverse = isinstance(step, UnnormalizerProcessorStep)
+        scale, offset = probe_affine(lambda x: step._normalize_action(x, inverse=inverse), dim)
     else:
-        values = step._normalize_observation({key: probes}, inverse=False)[key]
-    values = values.double().numpy()
-    return values[1] - values[0], values[0]
+        scale, offset = probe_affine(lambda x: step._normalize_observation({key: x}, inverse=False)[key], dim)
+    return scale.numpy(), offset.numpy()
 
 
 def _find_step(pipeline, step_type):
@@ -157,7 +152,7 @@ class LatentController:
         """
         policy, config = checkpoint.policy, checkpoint.policy.config
         model = policy.model
-        stick_to_latent = (model.latent_scale[:, None] * model.latent_rotation).double().numpy()
+        stick_to_latent = model.stick_map().numpy()
         if axis_transform is not None:
             axis_transform = np.asarray(axis_transform, dtype=np.float64)
             d = config.latent_dim

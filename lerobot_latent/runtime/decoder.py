@@ -14,14 +14,9 @@ from lerobot_latent.policies.latent_action import LatentActionPolicy
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, logistic_input
 from lerobot_latent.policies.latent_action.processor_latent_action import (
     LatentActionSafetyStep,
+    probe_affine,
     unnormalize_action,
 )
-
-
-def _affine(function, dim: int) -> tuple[Tensor, Tensor]:
-    """Per-dimension (scale, offset) of an affine per-dimension map, probed at 0 and 1."""
-    values = function(torch.stack([torch.zeros(dim), torch.ones(dim)])).detach().float()
-    return values[1] - values[0], values[0]
 
 
 class LatentDecoder(nn.Module):
@@ -56,18 +51,18 @@ class LatentDecoder(nn.Module):
         self.latent_range = config.latent_range
         state_dim = config.input_features[OBS_STATE].shape[0]
         # Buffers, so that `EnsembleDecoder` stacks them with the model's.
-        state_scale, state_offset = _affine(lambda x: preprocessor({OBS_STATE: x})[OBS_STATE], state_dim)
-        action_scale, action_offset = _affine(
+        state_scale, state_offset = probe_affine(lambda x: preprocessor({OBS_STATE: x})[OBS_STATE], state_dim)
+        action_scale, action_offset = probe_affine(
             lambda x: unnormalize_action(postprocessor, x), config.action_dim
         )
         safety = next(step for step in postprocessor.steps if isinstance(step, LatentActionSafetyStep))
         low = torch.clamp(torch.as_tensor(safety.action_min, dtype=torch.float32), min=-max_joint_velocity)
         high = torch.clamp(torch.as_tensor(safety.action_max, dtype=torch.float32), max=max_joint_velocity)
         for name, value in [
-            ("state_scale", state_scale),
-            ("state_offset", state_offset),
-            ("action_scale", action_scale),
-            ("action_offset", action_offset),
+            ("state_scale", state_scale.float()),
+            ("state_offset", state_offset.float()),
+            ("action_scale", action_scale.float()),
+            ("action_offset", action_offset.float()),
             ("low", low),
             ("high", high),
         ]:
@@ -109,7 +104,7 @@ class FoldedDecoder(nn.Module):
         linears = linear_layers(layers)
         with torch.no_grad():
             # Row form: the model's input is x @ T + c for x = [stick, state] (or the stick alone).
-            latent_map = model.latent_rotation.T.double() * model.latent_scale.double()[None, :]
+            latent_map = model.stick_map().T
             if self.conditional:
                 transform = torch.block_diag(latent_map, torch.diag(decoder.state_scale.double()))
                 shift = torch.cat([torch.zeros(self.latent_dim), decoder.state_offset]).double()

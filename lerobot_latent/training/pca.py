@@ -35,5 +35,4 @@ def fit_pca(policy: LatentActionPolicy, normalized_actions: Tensor) -> None:
     model.latent_norm.running_rms.copy_(rms)
     model.decoder.weight.copy_(components.T * rms)
     model.decoder.bias.copy_(origin)
-    quantile = torch.quantile((projections / rms).abs(), policy.config.calibration_quantile, dim=0)
-    model.latent_scale.copy_(quantile)
+    model.calibrate(projections / rms)

@@ -34,7 +34,7 @@ from torch import Tensor, nn
 from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
 from lerobot_latent.policies.latent_action.model_card import make_model_card
-from lerobot_latent.policies.latent_action.processor_latent_action import action_limits
+from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
 
@@ -201,10 +201,16 @@ class LatentActionModel(nn.Module):
         ).chunk(2)
         return moved - resting + self.zero_action
 
+    def stick_map(self) -> Tensor:
+        """The one stick → latent map `M = diag(latent_scale) · latent_rotation`, `(d, d)`: a stick input
+        `x` (clipped to `±latent_range`) is the latent `M x`. `select_action`, the evaluation's decoders
+        and `LatentController` all use it. In float64: the product of the float32 buffers, exactly."""
+        return self.latent_scale.double()[:, None] * self.latent_rotation.double()
+
     def stick_to_latent(self, stick: Tensor) -> Tensor:
         """The latent of a stick input: clipped to `±latent_range`, rotated, then calibrated."""
         limit = self.config.latent_range
-        return (stick.clamp(-limit, limit) @ self.latent_rotation.T) * self.latent_scale
+        return stick.clamp(-limit, limit) @ self.stick_map().to(stick.dtype).T
 
     def latent_to_stick(self, latent: Tensor) -> Tensor:
         """The (unclipped) stick input that gives `latent`: the inverse of `stick_to_latent`."""
@@ -459,9 +465,9 @@ def gripper_affine(config: LatentActionConfig, dataset_stats: dict) -> Tensor:
     normalizer = NormalizerProcessorStep(
         features=config.output_features, norm_map=config.normalization_mapping, stats=dataset_stats
     )
-    probes = torch.stack([torch.zeros(config.action_dim), torch.ones(config.action_dim)])
-    values = normalizer._normalize_action(probes, inverse=False).double()[:, config.gripper_action_index]
-    return torch.stack([values[1] - values[0], values[0]]).float()
+    scale, offset = probe_affine(lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim)
+    index = config.gripper_action_index
+    return torch.stack([scale[index], offset[index]]).float()
 
 
 def normalized_zero_action(config: LatentActionConfig, dataset_stats: dict) -> Tensor:

@@ -9,6 +9,7 @@ Postprocessor: unnormalize → `latent_action_safety` (non-finite rows → zero,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,3 +156,12 @@ def unnormalize_action(postprocessor: PolicyProcessorPipeline, action: torch.Ten
         to_output=transition_to_policy_action,
     )
     return unnormalize(action)
+
+
+def probe_affine(
+    function: Callable[[torch.Tensor], torch.Tensor], dim: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-dimension `(scale, offset)`, in float64, of a map that is affine per dimension (every LeRobot
+    (un)normalization mode is), probed at 0 and 1: `function(x) = scale * x + offset`."""
+    values = function(torch.stack([torch.zeros(dim), torch.ones(dim)])).detach().double()
+    return values[1] - values[0], values[0]
