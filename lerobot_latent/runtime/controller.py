@@ -17,6 +17,7 @@ from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 
 from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint, load_checkpoint
+from lerobot_latent.policies.latent_action.folding import fold_affine_maps
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep, probe_affine
 
@@ -107,8 +108,19 @@ class LatentController:
             raise ValueError(f"gripper_index must be in [0, {self.action_dim}), got {gripper_index}.")
         self.gripper_index = gripper_index
         self._conditional = conditional
-        self._weights = self._fold(
-            weights, conditional, state_scale, state_offset, action_scale, action_offset, axis_transform
+        if axis_transform is not None and np.shape(axis_transform) != (latent_dim, latent_dim):
+            raise ValueError(
+                f"axis_transform must have shape {(latent_dim, latent_dim)}, got {np.shape(axis_transform)}."
+            )
+        self._weights = fold_affine_maps(
+            weights,
+            latent_dim,
+            conditional,
+            axis_transform,
+            state_scale,
+            state_offset,
+            action_scale,
+            action_offset,
         )
         *self._hidden_layers, self._output_layer = self._weights
         # f(0, q) depends on q for conditional decoders: both passes share the first layer's state part
@@ -120,26 +132,6 @@ class LatentController:
         if self._zero_command is not None:
             (w0, b0), *rest = self._hidden_layers
             self._paired_layers = [(w0[:, :latent_dim].copy(), w0[:, latent_dim:].copy(), b0), *rest]
-
-    def _fold(self, weights, conditional, state_scale, state_offset, action_scale, action_offset, transform):
-        """Fold normalization (and the joystick alignment) into the first and last linear layers."""
-        folded = [(np.array(w, dtype=np.float64), np.array(b, dtype=np.float64)) for w, b in weights]
-        w0, b0 = folded[0]
-        d = self.latent_dim
-        if transform is not None:
-            transform = np.asarray(transform, dtype=np.float64)
-            if transform.shape != (d, d):
-                raise ValueError(f"axis_transform must have shape {(d, d)}, got {transform.shape}.")
-            w0[:, :d] = w0[:, :d] @ transform
-        if conditional:
-            state_part = w0[:, d:]
-            b0 = b0 + state_part @ np.asarray(state_offset, dtype=np.float64)
-            w0[:, d:] = state_part * np.asarray(state_scale, dtype=np.float64)
-        folded[0] = (w0, b0)
-        w_last, b_last = folded[-1]
-        scale = np.asarray(action_scale, dtype=np.float64)
-        folded[-1] = (w_last * scale[:, None], b_last * scale + np.asarray(action_offset, dtype=np.float64))
-        return folded
 
     @classmethod
     def from_checkpoint(

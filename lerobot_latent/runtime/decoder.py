@@ -11,6 +11,7 @@ from lerobot.utils.constants import OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.folding import fold_affine_maps
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, logistic_input
 from lerobot_latent.policies.latent_action.processor_latent_action import (
     LatentActionSafetyStep,
@@ -103,25 +104,25 @@ class FoldedDecoder(nn.Module):
         layers = copy.deepcopy(model.decoder)
         linears = linear_layers(layers)
         with torch.no_grad():
-            # Row form: the model's input is x @ T + c for x = [stick, state] (or the stick alone).
-            latent_map = model.stick_map().T
-            if self.conditional:
-                transform = torch.block_diag(latent_map, torch.diag(decoder.state_scale.double()))
-                shift = torch.cat([torch.zeros(self.latent_dim), decoder.state_offset]).double()
-            else:
-                transform, shift = latent_map, torch.zeros(self.latent_dim, dtype=torch.float64)
-            first, last = linears[0], linears[-1]
-            weight, bias = first.weight.double(), first.bias.double()
-            first.weight.copy_(weight @ transform.T)
-            first.bias.copy_(weight @ shift + bias)
+            weights = [(m.weight.double().numpy(), m.bias.double().numpy()) for m in linears]
+            folded = fold_affine_maps(
+                weights,
+                self.latent_dim,
+                self.conditional,
+                model.stick_map().numpy(),
+                decoder.state_scale.numpy(),
+                decoder.state_offset.numpy(),
+                decoder.action_scale.numpy(),
+                decoder.action_offset.numpy(),
+            )
+            for layer, (weight, bias) in zip(linears, folded, strict=True):
+                layer.weight.copy_(torch.from_numpy(weight))
+                layer.bias.copy_(torch.from_numpy(bias))
             scale, offset = decoder.action_scale.double(), decoder.action_offset.double()
-            weight, bias = last.weight.double(), last.bias.double()
-            last.weight.copy_(weight * scale[:, None])
-            last.bias.copy_(bias * scale + offset)
             # The zero command in action units: what zero stick decodes to with `exact_zero_input`.
             zero_command = (model.zero_action.double() * scale + offset).float()
             if self.exact_zero_input and not self.conditional:
-                last.bias.add_(zero_command - layers(torch.zeros(1, self.latent_dim))[0])
+                linears[-1].bias.add_(zero_command - layers(torch.zeros(1, self.latent_dim))[0])
             for i, layer in enumerate(linears):
                 factor, bias = logistic_input(layer, follows_hidden=i > 0)
                 output = 2.0 if i < len(linears) - 1 else 1.0  # a hidden layer's output feeds σ(2a)
