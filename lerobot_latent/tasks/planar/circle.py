@@ -6,14 +6,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import lerobot_latent.tasks.planar.kinematics as kinematics
-from lerobot_latent.foundations.task_contract import Demonstrator, EpisodeSpec
+from lerobot_latent.foundations.task_contract import EpisodeSpec
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
+from lerobot_latent.tasks.planar.demonstrator import PacedDemonstrator
 from lerobot_latent.tasks.planar.sine import HOME_POSTURE
-from lerobot_latent.tasks.planar.speed import SpeedProfile
 
 
 @dataclass(frozen=True)
@@ -93,7 +92,7 @@ class PlanarCircleEnv(PlanarArmEnv):
             ax.plot(curve[:, 0], curve[:, 1], color="0.7", lw=1)
 
 
-class CircleDemonstrator(Demonstrator):
+class CircleDemonstrator(PacedDemonstrator):
     """Moves the end effector with a tangential and a radial speed: along circles, between them, or both.
 
     Each episode draws a direction in the (tangential, radial) plane uniformly and a speed; the speed
@@ -113,19 +112,14 @@ class CircleDemonstrator(Demonstrator):
         "motion; each changes sign at the annulus' borders"
     )
 
-    def __init__(self, speed_range: tuple[float, float] = (0.2, 0.5), speed_variation: float = 0.25):
-        self.speed_range = speed_range
-        self.speed_variation = speed_variation
+    env: PlanarCircleEnv
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env: PlanarCircleEnv = env.unwrapped
+    def __init__(self, speed_range: tuple[float, float] = (0.2, 0.5), speed_variation: float = 0.25):
+        super().__init__(speed_range, speed_variation)
+
+    def plan_motion(self, rng: np.random.Generator) -> None:
         heading = rng.uniform(0, 2 * np.pi)
-        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
         self.components = np.array([np.cos(heading), np.sin(heading)])
-        self.t = 0.0
-        return self.step_spec()
 
     def step_spec(self) -> EpisodeSpec:
         """The current components: each reverses at the annulus' borders."""

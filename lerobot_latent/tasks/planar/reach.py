@@ -6,12 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import lerobot_latent.tasks.planar.kinematics as kinematics
-from lerobot_latent.foundations.task_contract import Demonstrator, EpisodeSpec
+from lerobot_latent.foundations.task_contract import EpisodeSpec
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
+from lerobot_latent.tasks.planar.demonstrator import PlanarDemonstrator
 
 #: The start posture: elbow up and to the left, end effector at about (0.0, 1.8).
 START_POSTURE = np.array([2.67, -0.37, -0.73, -1.17, -1.29])
@@ -72,7 +72,7 @@ class PlanarReachEnv(PlanarArmEnv):
         )
 
 
-class ReachDemonstrator(Demonstrator):
+class ReachDemonstrator(PlanarDemonstrator):
     """Moves the end effector in a straight line towards a goal drawn from the region, slowing on arrival.
 
     The end-effector speed is `speed` until `slow_radius` from the goal, then proportional to the
@@ -91,11 +91,13 @@ class ReachDemonstrator(Demonstrator):
         self.speed = speed
         self.slow_radius = slow_radius
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env: PlanarReachEnv = env.unwrapped
+    env: PlanarReachEnv
+
+    def plan_episode(self, rng: np.random.Generator) -> None:
         self.goal = self.env.region.sample(rng)
+
+    def step_spec(self) -> EpisodeSpec:
+        """The episode's goal (the same at every step)."""
         return EpisodeSpec(
             task=f"reach the goal at ({self.goal[0]:.2f}, {self.goal[1]:.2f})",
             goal=self.goal.astype(np.float32),

@@ -11,13 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import lerobot_latent.tasks.planar.kinematics as kinematics
-from lerobot_latent.foundations.task_contract import Demonstrator, EpisodeSpec
+from lerobot_latent.foundations.task_contract import EpisodeSpec
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
-from lerobot_latent.tasks.planar.speed import SpeedProfile
+from lerobot_latent.tasks.planar.demonstrator import PacedDemonstrator
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
@@ -188,7 +187,7 @@ class PlanarRotateEnv(PlanarArmEnv):
         ax.plot(*pivot, "o", color="teal", ms=6)
 
 
-class RotateDemonstrator(Demonstrator):
+class RotateDemonstrator(PacedDemonstrator):
     """Rotates the box about its pivot at a smoothly varying angular speed, keeping the grip closed.
 
     At every step the box pose is read from the state, rotated by `ω·dt` about its pivot, and each gripper
@@ -215,18 +214,11 @@ class RotateDemonstrator(Demonstrator):
         speed_variation: float = 0.25,
         angle_limit: float = 0.7,
     ):
-        self.speed_range = speed_range
-        self.speed_variation = speed_variation
+        super().__init__(speed_range, speed_variation)
         self.angle_limit = angle_limit
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env: PlanarRotateEnv = env.unwrapped
+    def plan_motion(self, rng: np.random.Generator) -> None:
         self.direction = float(rng.choice([-1.0, 1.0]))
-        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
-        self.t = 0.0
-        return self.step_spec()
 
     def step_spec(self) -> EpisodeSpec:
         """The current sense of rotation: it reverses at the angle limits."""

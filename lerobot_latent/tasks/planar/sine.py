@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import lerobot_latent.tasks.planar.kinematics as kinematics
-from lerobot_latent.foundations.task_contract import Demonstrator, EpisodeSpec
+from lerobot_latent.foundations.task_contract import EpisodeSpec
 from lerobot_latent.tasks.planar.arm_env import PlanarArmEnv
-from lerobot_latent.tasks.planar.speed import SpeedProfile
+from lerobot_latent.tasks.planar.demonstrator import PacedDemonstrator
 
 
 @dataclass(frozen=True)
@@ -111,7 +110,7 @@ class PlanarSineEnv(PlanarArmEnv):
         ax.plot(curve[:, 0], curve[:, 1], color="0.6", lw=1.5)
 
 
-class SineDemonstrator(Demonstrator):
+class SineDemonstrator(PacedDemonstrator):
     """Moves the end effector along the wave at a smoothly varying speed, reversing at the wave's ends.
 
     Redundancy is resolved smoothly by damped least squares on the Jacobian (the minimum-norm joint
@@ -128,18 +127,13 @@ class SineDemonstrator(Demonstrator):
         "the direction along the wave (+1: towards +x) of the frame's action, and the episode's mean speed"
     )
 
-    def __init__(self, speed_range: tuple[float, float] = (0.2, 0.6), speed_variation: float = 0.25):
-        self.speed_range = speed_range
-        self.speed_variation = speed_variation
+    env: PlanarSineEnv
 
-    def reset(
-        self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
-    ) -> EpisodeSpec:
-        self.env: PlanarSineEnv = env.unwrapped
+    def __init__(self, speed_range: tuple[float, float] = (0.2, 0.6), speed_variation: float = 0.25):
+        super().__init__(speed_range, speed_variation)
+
+    def plan_motion(self, rng: np.random.Generator) -> None:
         self.direction = float(rng.choice([-1.0, 1.0]))
-        self.speed = SpeedProfile.sample(rng, self.speed_range, self.speed_variation)
-        self.t = 0.0
-        return self.step_spec()
 
     def step_spec(self) -> EpisodeSpec:
         """The current direction: it reverses at the wave's ends, so each segment is labelled by its own."""
