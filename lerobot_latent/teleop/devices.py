@@ -8,8 +8,11 @@ and return what an env's operator returns (`OperatorInput`): stick axes in [-1, 
 Each raw reading goes through the same mapping (`map_axes`): pick and invert device axes (`axis_map`,
 `invert`), a deadband rescaled so the output is continuous (`deadband`), a gain (`scale`), then clipping.
 Safety: a disconnected device, or a reading older than `max_age_s` (100 ms by default), gives a zero stick
-and no button press. A device that cannot be found stops `connect()` with `DeviceNotFoundError`, which
-names the alternatives (the other device, `--teleop.type=sim`).
+and no button press; a device that disappears while connected (unplugged) also sets `lost`. A reading's
+age counts from when the device's state was read: pygame (SDL) and pynput hold a device's last state until
+it reports a change, so a stick held still is fresh input, not stale. A device that cannot be found stops
+`connect()` with `DeviceNotFoundError`, which names the alternatives (the other device,
+`--teleop.type=sim`).
 
 `LatentDeviceConfig` is also the choice registry of `lerobot-latent-teleop --teleop.type=...`:
 `gamepad`, `keyboard` and `sim` (the env's own simulated operator).
@@ -200,6 +203,8 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
         self.config = config
         self.clock = clock
         self._zeroed = False
+        #: The device disappeared while connected (a read found it gone); it stays lost until reconnected.
+        self.lost = False
 
     @abc.abstractmethod
     def _connect_device(self) -> None:
@@ -227,6 +232,7 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
                 f"give {axes} entries (and as many in --teleop.invert)."
             )
         reading = self._read() if self.is_connected else None
+        self.lost = self.lost or (reading is None and self.is_connected)
         age = None if reading is None else self.clock() - reading.stamp
         if reading is None or age > self.config.max_age_s:
             if not self._zeroed:
@@ -254,6 +260,7 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
 
     def connect(self, calibrate: bool = True) -> None:
         self._connect_device()
+        self.lost = False
 
     @property
     def is_calibrated(self) -> bool:

@@ -15,10 +15,15 @@ wrapper places it (`operator_observation`), and the done button ends the episode
 LeRobot's observation path (`preprocess_observation`, env and policy preprocessors), `select_action`,
 the postprocessor (which clips) and a final check against the env's action space.
 
-Outputs in `--output_dir`: `session.mp4` (the rendered frames, `--video=true`) and, with
-`--record=true`, a LeRobotDataset in `dataset/` holding state, environment state, action,
-`observation.latent` and `observation.buttons`. Ctrl-C (or SIGTERM) stops after the current step and
-leaves a finalized dataset with every episode so far (the interrupted one included) and the video.
+Outputs in `--output_dir`: `session.mp4` (the rendered frames, `--video=true`, with the stick and mode
+drawn in with `--overlay=true`) and, with `--record=true`, a LeRobotDataset in `dataset/` holding state,
+environment state, action, `observation.latent` and `observation.buttons`. Ctrl-C (or SIGTERM) stops after
+the current step and leaves a finalized dataset with every episode so far (the interrupted one included)
+and the video; so does a device unplugged mid-session, after one step with its zero command.
+
+`--display_data=true` logs each step to rerun as `lerobot-teleoperate --display_data=true` does (the
+entities are listed in `lerobot_latent.teleop.live_view`): to a spawned viewer, to a remote one
+(`--display_ip`, `--display_port`) or to an `.rrd` file (`--display_file`, open it with `rerun FILE`).
 """
 
 import logging
@@ -61,6 +66,14 @@ from lerobot_latent.teleop.devices import (
     SimDeviceConfig,
     make_device,
 )
+from lerobot_latent.teleop.live_view import (
+    active_mode,
+    calibrated_latent,
+    draw_overlay,
+    log_step,
+    start_live_view,
+    stop_live_view,
+)
 
 
 class DeviceOperator(Operator):
@@ -83,6 +96,11 @@ class DeviceOperatorConfig(OperatorConfig):
 
     device: LatentDeviceTeleop | None = None
 
+    def __deepcopy__(self, memo: dict) -> "DeviceOperatorConfig":
+        """The open device is shared, not copied: `gym.make` deep-copies the env's kwargs into its spec
+        (a pygame joystick cannot be copied, and a copy would not be the connected device)."""
+        return self
+
     def make(self, axes: int, num_modes: int, seed: int, step_s: float | None = None) -> DeviceOperator:
         return DeviceOperator(self.device, axes)
 
@@ -103,6 +121,13 @@ class TeleopConfig:
         repo_id: The dataset's repo id.
         display: Open the MuJoCo viewer (robosuite tasks): `None` when a display exists.
         realtime: Pace steps at the task's fps: `None` for human devices (the sim runs as fast as it can).
+        overlay: Draw the stick input and the active mode into the saved video.
+        display_data: Log each step to rerun (LeRobot's live view, see `live_view`).
+        display_file: With `display_data`, write the rerun recording to this `.rrd` file instead of
+            opening a viewer (headless machines).
+        display_ip: With `display_data`, the IP of a remote rerun viewer.
+        display_port: With `display_data`, the port of that viewer.
+        display_compressed_images: Send the images to rerun JPEG-compressed.
     """
 
     env: EnvConfig
@@ -116,6 +141,12 @@ class TeleopConfig:
     repo_id: str = "local/teleop"
     display: bool | None = None
     realtime: bool | None = None
+    overlay: bool = False
+    display_data: bool = False
+    display_file: Path | None = None
+    display_ip: str | None = None
+    display_port: int | None = None
+    display_compressed_images: bool = False
 
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
@@ -129,6 +160,8 @@ class TeleopConfig:
         if self.episodes < 1:
             raise ValueError(f"--episodes must be positive, got {self.episodes}.")
         self.output_dir = Path(self.output_dir)
+        if not self.display_data and (self.display_file or self.display_ip or self.display_port):
+            raise ValueError("--display_file, --display_ip and --display_port need --display_data=true.")
 
     @classmethod
     def __get_path_fields__(cls) -> list[str]:
@@ -177,7 +210,7 @@ def make_session_env(
     cfg: TeleopConfig, device: LatentDeviceTeleop | None, viewer: bool
 ) -> gym.vector.VectorEnv:
     """One env as `lerobot-eval` makes it, with the device as its operator and the viewer if asked."""
-    kwargs = {**cfg.env.gym_kwargs, "render_mode": "rgb_array" if cfg.video else None}
+    kwargs = {**cfg.env.gym_kwargs, "render_mode": "rgb_array" if cfg.video or cfg.display_data else None}
     if device is not None:
         kwargs["operator"] = DeviceOperatorConfig(device=device)
     if viewer:
@@ -229,6 +262,13 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     if viewer and not display_available():
         raise ValueError("--display=true but no display exists (DISPLAY unset): drop it to run headless.")
     realtime = human if cfg.realtime is None else cfg.realtime
+    remote_viewer = cfg.display_ip is not None and cfg.display_port is not None
+    if cfg.display_data and cfg.display_file is None and not remote_viewer and not display_available():
+        raise ValueError(
+            "--display_data=true but no display exists for the rerun viewer: add "
+            "--display_file=session.rrd (open it later with `rerun session.rrd`) or "
+            "--display_ip/--display_port."
+        )
     device = None
     if human:
         device = make_device(cfg.teleop)
@@ -245,13 +285,17 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     successes: list[bool] = []
     steps = 0
     task = f"teleoperate {cfg.env.type}"
+    rendering = cfg.video or cfg.display_data
+    device_lost = False
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
     try:
+        if cfg.display_data:
+            start_live_view(cfg.display_file, cfg.display_ip, cfg.display_port)
         env = make_session_env(cfg, device, viewer and isinstance(cfg.env, RobosuiteTaskConfig))
         if viewer and not isinstance(cfg.env, RobosuiteTaskConfig):
             logging.info("No MuJoCo viewer for planar tasks; the video shows the session.")
         for episode in range(cfg.episodes):
-            if stop.is_set():
+            if stop.is_set() or device_lost:
                 break
             policy.reset()
             observation, info = env.reset(seed=[cfg.seed + episode])
@@ -264,9 +308,11 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     robot_type=cfg.env.robot_type,
                     use_videos=False,
                 )
+            frame = env.call("render")[0] if rendering else None
             if cfg.video:
-                frames.append(env.call("render")[0])
+                frames.append(overlaid(cfg, frame, observation, policy))
             done, success, episode_steps = False, False, 0
+            gone = device is not None and device.lost
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
                 start = time.perf_counter()
@@ -278,13 +324,22 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                 action = safe_action(action[0], env.single_action_space)
                 if dataset is not None:
                     dataset.add_frame(session_frame(observation, action, task))
+                if cfg.display_data:
+                    latent = calibrated_latent(policy, batch)
+                    compress = cfg.display_compressed_images or remote_viewer
+                    log_step(steps + episode_steps, observation, frame, action, latent, compress)
                 observation, _, terminated, truncated, info = env.step(action[None])
-                done = bool(terminated[0] or truncated[0])
-                success = bool(info["final_info"]["is_success"][0]) if done else bool(info["is_success"][0])
+                # The step after the device went missing sent the zero command; the session ends there.
+                device_lost = gone
+                gone = device is not None and device.lost
+                ended = bool(terminated[0] or truncated[0])
+                success = bool(info["final_info"]["is_success"][0]) if ended else bool(info["is_success"][0])
+                done = ended or device_lost
                 episode_steps += 1
                 progress.update()
+                frame = env.call("render")[0] if rendering else None
                 if cfg.video:
-                    frames.append(env.call("render")[0])
+                    frames.append(overlaid(cfg, frame, observation, policy))
                 if viewer and isinstance(cfg.env, RobosuiteTaskConfig):
                     env.envs[0].unwrapped.task_env.render()
                 if realtime:
@@ -293,9 +348,13 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             steps += episode_steps
             successes.append(success)
             logging.info(f"episode {episode}: {episode_steps} steps, success={success}")
+            if device_lost:
+                logging.warning(f"{device.name} is gone: the session stops; the episodes so far are saved.")
             if dataset is not None and episode_steps > 0:
                 save_episode(dataset)
     finally:
+        if cfg.display_data:
+            stop_live_view()
         if dataset is not None:
             dataset.finalize()
         if env is not None:
@@ -313,6 +372,15 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
         video=video,
         dataset=None if dataset is None else cfg.output_dir / "dataset",
     )
+
+
+def overlaid(
+    cfg: TeleopConfig, frame: np.ndarray, observation: dict[str, np.ndarray], policy: Any
+) -> np.ndarray:
+    """The video frame, with the stick input and the active mode drawn in if `--overlay=true`."""
+    if not cfg.overlay:
+        return frame
+    return draw_overlay(frame, observation["latent"][0], observation["buttons"][0], active_mode(policy))
 
 
 @parser.wrap()
