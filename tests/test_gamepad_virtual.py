@@ -32,7 +32,9 @@ def sdl_library_of_pygame() -> ctypes.CDLL:
     maps = Path("/proc/self/maps")
     loaded = {line.split()[-1] for line in maps.read_text().splitlines()} if maps.exists() else set()
     candidates = sorted(path for path in loaded if Path(path).name.startswith("libSDL2-2"))
-    candidates += sorted(str(p) for p in (Path(pygame.__file__).parents[1] / "pygame.libs").glob("libSDL2-2*"))
+    candidates += sorted(
+        str(p) for p in (Path(pygame.__file__).parents[1] / "pygame.libs").glob("libSDL2-2*")
+    )
     if not candidates:
         pytest.skip("cannot find the SDL library pygame loaded (checked /proc/self/maps and pygame.libs/)")
     sdl = ctypes.CDLL(candidates[0])
@@ -120,7 +122,13 @@ def test_stick_signs_and_deadband(pad, gamepad):
 
 
 def test_gripper_mode_and_done_buttons(pad, gamepad):
-    assert gamepad.get_action() == {"latent.0": 0.0, "latent.1": 0.0, "gripper": 0.0, "mode": 0.0, "done": 0.0}
+    assert gamepad.get_action() == {
+        "latent.0": 0.0,
+        "latent.1": 0.0,
+        "gripper": 0.0,
+        "mode": 0.0,
+        "done": 0.0,
+    }
     pad.button(CLOSE, True)
     assert gamepad.get_action()["gripper"] == 1.0
     pad.button(OPEN, True)  # both held: no change
@@ -180,7 +188,9 @@ def test_done_button_ends_each_episode(pad, cae_checkpoint, tmp_path):
     assert (result.episodes, result.steps) == (2, 2)  # done held at each reset: one step per episode
 
 
-def test_unplugged_mid_session_sends_zero_then_stops_and_saves(pad, cae_checkpoint, tmp_path, monkeypatch, caplog):
+def test_unplugged_mid_session_sends_zero_then_stops_and_saves(
+    pad, cae_checkpoint, tmp_path, monkeypatch, caplog
+):
     class UnpluggedAfter(LatentGamepadTeleop):
         """The real gamepad path; the test unplugs the controller before the 7th read."""
 

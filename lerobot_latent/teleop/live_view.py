@@ -126,6 +126,8 @@ def draw_overlay(
     if mode is not None:
         label = f"mode {mode[0] + 1}/{mode[1]} {label}"
     if label:
-        draw.text((left + size + 8, top + size - 12), label.strip(), fill=(255, 255, 255))
+        position = (left + size + 8, top + size - 12)
+        draw.rectangle(draw.textbbox(position, label.strip()), fill=(0, 0, 0))
+        draw.text(position, label.strip(), fill=(255, 255, 255))
     out = np.array(image)
     return np.concatenate([out, frame[..., 3:]], axis=-1) if frame.shape[-1] > 3 else out
