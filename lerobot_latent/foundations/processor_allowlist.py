@@ -10,7 +10,7 @@ Every pipeline of the project is built from the steps below. An interface policy
 registers its name here, with the project module that defines it:
 
     from lerobot_latent.foundations.processor_allowlist import allow_processor_step
-    allow_processor_step("end_effector_command", "lerobot_latent.interfaces.end_effector")
+    allow_processor_step("my_step", "lerobot_latent.policies.my_policy.processor_my_policy")
 """
 
 from __future__ import annotations

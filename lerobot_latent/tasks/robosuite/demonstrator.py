@@ -23,6 +23,12 @@ class ScriptedDemonstrator(Demonstrator):
         self.goal_units = tuple(scripted.goal_units)
         self.goal_description = scripted.goal_description
 
+    def __getattr__(self, name: str) -> Any:
+        """The wrapped demonstrator's own state (its plan, phase, tilt, ...) reads through the adapter."""
+        if name == "scripted":  # (not set yet: during unpickling)
+            raise AttributeError(name)
+        return getattr(self.scripted, name)
+
     def reset(
         self, env: gym.Env, observation: dict[str, np.ndarray], info: dict[str, Any], rng: np.random.Generator
     ) -> EpisodeSpec:
