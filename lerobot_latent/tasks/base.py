@@ -198,6 +198,14 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
     def make_demonstrator(self) -> Demonstrator:
         """The scripted demonstrator that records this task."""
 
+    def action_velocity_of(self) -> tuple[int | None, ...] | None:
+        """Which action entries are velocities of which `observation.state` entries, for noisy-state
+        relabeling (`--policy.relabel_copies`): per action entry, the index of the state entry it is
+        the time derivative of (a joint velocity of its joint position), or `None` for an entry that is
+        copied as demonstrated (a gripper button). `None` (this default): the task declares nothing,
+        and relabeling refuses it."""
+        return None
+
     def vector_features(self, env: gym.Env) -> dict[str, VectorFeature]:
         """Names, units and meaning of the state, action and environment-state vectors, by dataset key
         (`observation.state`, `action`, `observation.environment_state`).

@@ -58,6 +58,11 @@ class RobosuiteTaskConfig(LatentTaskConfig):
             self.features_map = {**self.features_map, key: f"{OBS_IMAGES}.{self.camera_name}"}
         super().__post_init__()
 
+    def action_velocity_of(self) -> tuple[int | None, ...]:
+        """Action entries 0-6 are the velocities of the joint positions 0-6; the gripper button (7) is
+        copied (the state's entry 7, the gripper opening, is no integral of it)."""
+        return (*range(STATE_DIM - 1), None)
+
     @property
     def robot_type(self) -> str:
         return "panda"

@@ -18,7 +18,7 @@ from lerobot.datasets.utils import dataset_to_policy_features
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.processor import PolicyProcessorPipeline
 from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor
 from tqdm import tqdm
 
@@ -29,6 +29,7 @@ from lerobot_latent.policies.latent_action.modeling_latent_action import (
 )
 from lerobot_latent.training.data import finite_columns, split_by_episode
 from lerobot_latent.training.pca import fit_pca
+from lerobot_latent.training.relabel import episode_windows
 
 
 @dataclass
@@ -136,6 +137,7 @@ class TrainingRun:
     test_index: Tensor
     train: dict[str, Tensor]
     test: dict[str, Tensor]
+    fit_batch: dict[str, Tensor]
 
 
 def prepare_training(
@@ -164,7 +166,16 @@ def prepare_training(
     train_index, test_index = split_by_episode(episodes, test_fraction, seed)
     train = {key: value[train_index] for key, value in normalized.items()}
     test = {key: value[test_index] for key, value in normalized.items()}
-    return TrainingRun(policy, preprocessor, postprocessor, raw, train_index, test_index, train, test)
+    fit_batch = train
+    if policy.config.relabel_copies:
+        # The same windows of frames around each state as lerobot-train's `delta_timestamps` deliver.
+        policy.set_relabel_frame(stats, dataset.meta.fps)
+        offsets = policy.config.observation_delta_indices
+        windows = episode_windows(normalized[OBS_STATE], episodes, offsets)
+        fit_batch = {**train, OBS_STATE: windows[train_index]}
+    return TrainingRun(
+        policy, preprocessor, postprocessor, raw, train_index, test_index, train, test, fit_batch
+    )
 
 
 def training_result(run: TrainingRun, steps: int, train_time: float) -> TrainResult:
@@ -205,12 +216,14 @@ def train_latent_policy(
     policy = run.policy
     closed_form = policy.config.model == "pca" and closed_form_pca
     if not closed_form:
-        check_batch_size(policy.config, batch_size, len(run.train_index))
+        check_batch_size(policy.config, batch_size * (1 + policy.config.relabel_copies), len(run.train_index))
     start = time.perf_counter()
     if closed_form:
-        fit_pca(policy, run.train[ACTION])
+        policy.train()  # the relabeled copies of every training state join the SVD's actions
+        fit_pca(policy, policy.training_batch(run.fit_batch)[ACTION])
+        policy.eval()
         steps = 0
     else:
-        fit(policy, run.train, steps, batch_size, progress)
+        fit(policy, run.fit_batch, steps, batch_size, progress)
         policy.calibrate(run.train)
     return training_result(run, steps, time.perf_counter() - start)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.envs.configs import EnvConfig
 from lerobot.optim.optimizers import AdamConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
@@ -93,6 +94,23 @@ class LatentActionConfig(PreTrainedConfig):
         action_min: Lowest allowed action per dimension, in action units. `None` takes the demonstrated
             minimum from the dataset statistics when the processors are built.
         action_max: Highest allowed action per dimension (`None`: the demonstrated maximum).
+        relabel_copies: Noisy-state relabeling (`lerobot_latent/training/relabel.py`, the same in
+            `lerobot-train` and `lerobot-latent-train`): noisy copies of every demonstrated state in a
+            training batch, each labelled with the action that takes it back onto the demonstration.
+            0 (the default): off, the paper's training on the demonstrations as recorded. The
+            repeated-interaction latent-action work uses 5.
+        relabel_sigma: Standard deviation of the noise added to the integrated state entries (state
+            units, rad for joints). Sources: the original authors' code 0.1 rad; LILA 0.01; the
+            repeated-interaction work 0.05 (this default).
+        relabel_horizon: Each copy is labelled toward the demonstrated state j ∈ 1..horizon steps
+            ahead (uniformly), as the velocity (s_{t+j} − s̃) / (j·dt) clipped to the action limits.
+            Sources: the repeated-interaction work 5 (this default); LILA windows of 1-10.
+        relabel_behind: Also label toward states j steps behind (the original authors' code uses
+            states ahead and behind).
+        relabel_task: The `--env.type` (e.g. `robosuite_feed`) whose declaration
+            (`LatentTaskConfig.action_velocity_of`) names which action entries are velocities of which
+            `observation.state` entries; needed with `relabel_copies`, refused for a task that declares
+            none.
         task: Task the embedding was learned for, written into the Hub model card. `None`: filled from
             the training dataset's task strings.
         device: Torch device; the models are tiny MLPs, fastest on the CPU.
@@ -121,6 +139,11 @@ class LatentActionConfig(PreTrainedConfig):
     gripper_action_index: int | None = None
     action_min: list[float] | None = None
     action_max: list[float] | None = None
+    relabel_copies: int = 0
+    relabel_sigma: float = 0.05
+    relabel_horizon: int = 5
+    relabel_behind: bool = False
+    relabel_task: str | None = None
     task: str | None = None
     push_to_hub: bool = False
     device: str | None = "cpu"
@@ -161,6 +184,45 @@ class LatentActionConfig(PreTrainedConfig):
         check_limits(self.action_min, self.action_max)
         if not self.condition_keys:
             raise ValueError("--policy.condition_keys needs at least one observation key.")
+        self.check_relabeling()
+
+    def check_relabeling(self) -> None:
+        """Refuse relabeling settings that cannot work (see the `relabel_*` fields)."""
+        if self.relabel_copies < 0:
+            raise ValueError(
+                f"--policy.relabel_copies must be 0 (off) or positive, got {self.relabel_copies}."
+            )
+        if not self.relabel_copies:
+            return
+        check_number("relabel_sigma", self.relabel_sigma, positive=False)
+        if self.relabel_horizon < 1:
+            raise ValueError(f"--policy.relabel_horizon must be at least 1 step, got {self.relabel_horizon}.")
+        if self.relabel_task is None:
+            raise ValueError(
+                "--policy.relabel_copies needs --policy.relabel_task=<env type> (e.g. robosuite_feed), the "
+                "task that declares which action entries are velocities of which state entries."
+            )
+        if OBS_STATE not in self.condition_keys:
+            raise ValueError(
+                f"--policy.relabel_copies perturbs '{OBS_STATE}', which --policy.condition_keys "
+                f"{self.condition_keys} does not hold; add it or set --policy.relabel_copies=0."
+            )
+
+    def action_velocity_of(self) -> tuple[int | None, ...]:
+        """`relabel_task`'s declaration of which action entries are velocities of which state entries."""
+        import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
+
+        known = sorted(EnvConfig.get_known_choices())
+        if self.relabel_task not in known:
+            raise ValueError(f"--policy.relabel_task={self.relabel_task!r} is no --env.type; known: {known}.")
+        task = EnvConfig.get_choice_class(self.relabel_task)()
+        declared = task.action_velocity_of() if hasattr(task, "action_velocity_of") else None
+        if declared is None:
+            raise ValueError(
+                f"--policy.relabel_copies: task {self.relabel_task} declares no velocity semantics "
+                "(LatentTaskConfig.action_velocity_of); set --policy.relabel_copies=0."
+            )
+        return tuple(declared)
 
     @property
     def is_variational(self) -> bool:
@@ -171,8 +233,14 @@ class LatentActionConfig(PreTrainedConfig):
         return self.model in ("cae", "cvae")
 
     @property
-    def observation_delta_indices(self) -> None:
-        return None
+    def observation_delta_indices(self) -> list[int] | None:
+        """With relabeling, the frames a training batch holds around each state (LeRobot's
+        `delta_timestamps`); otherwise `None` (one frame)."""
+        if not self.relabel_copies:
+            return None
+        from lerobot_latent.training.relabel import look_ahead_offsets
+
+        return look_ahead_offsets(self.relabel_horizon, self.relabel_behind)
 
     @property
     def action_delta_indices(self) -> None:

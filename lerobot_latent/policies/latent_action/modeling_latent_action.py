@@ -28,7 +28,7 @@ from huggingface_hub import ModelCard, hf_hub_download
 from huggingface_hub.constants import CONFIG_NAME
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.processor import NormalizerProcessorStep
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_latent.interfaces.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
@@ -238,6 +238,50 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             if config.gripper_action_index is not None:
                 self.model.gripper_affine.copy_(gripper_affine(config, dataset_stats))
         self._gripper_state: np.ndarray | None = None
+        self.relabel_dt: float | None = None
+        self.relabel_velocity_of: tuple[int | None, ...] | None = None
+        if config.relabel_copies:
+            self.relabel_velocity_of = self.check_velocity_semantics()
+            if dataset_stats is not None and dataset_meta is not None:
+                self.set_relabel_frame(dataset_stats, dataset_meta.fps)
+
+    def check_velocity_semantics(self) -> tuple[int | None, ...]:
+        """The task's declaration (`config.relabel_task`), checked against the action and state sizes."""
+        velocity_of = self.config.action_velocity_of()
+        state_dim = self.config.input_features[OBS_STATE].shape[0]
+        if len(velocity_of) != self.config.action_dim or any(
+            i is not None and not 0 <= i < state_dim for i in velocity_of
+        ):
+            raise ValueError(
+                f"--policy.relabel_task={self.config.relabel_task} declares velocities {velocity_of} for "
+                f"{self.config.action_dim} action and {state_dim} state entries; it was not recorded with "
+                "this task: set the task the dataset was recorded with."
+            )
+        return velocity_of
+
+    def set_relabel_frame(self, dataset_stats: dict, fps: float) -> None:
+        """Store what relabeling needs to work in state and action units: the normalization's affine
+        maps of `observation.state` and `action`, the action limits and the step 1 / `fps` (buffers not
+        saved with the checkpoint; both trainers set them from the training statistics)."""
+        config = self.config
+        normalizer = NormalizerProcessorStep(
+            features={**config.input_features, **config.output_features},
+            norm_map=config.normalization_mapping,
+            stats=dataset_stats,
+        )
+        state_dim = config.input_features[OBS_STATE].shape[0]
+        state_probe = torch.stack([torch.zeros(state_dim), torch.ones(state_dim)])
+        state = normalizer._normalize_observation({OBS_STATE: state_probe}, inverse=False)[OBS_STATE].double()
+        action_probe = torch.stack([torch.zeros(config.action_dim), torch.ones(config.action_dim)])
+        action = normalizer._normalize_action(action_probe, inverse=False).double()
+        low, high = action_limits(config, dataset_stats)
+        for name, value in (
+            ("relabel_state_affine", torch.stack([state[1] - state[0], state[0]])),
+            ("relabel_action_affine", torch.stack([action[1] - action[0], action[0]])),
+            ("relabel_limits", torch.tensor([low, high], dtype=torch.float64)),
+        ):
+            self.register_buffer(name, value.float(), persistent=False)
+        self.relabel_dt = 1.0 / fps
 
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, **kwargs):
@@ -298,9 +342,46 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         """The conditioning state: `config.condition_keys` concatenated."""
         return torch.cat([batch[key] for key in self.config.condition_keys], dim=-1)
 
+    def training_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The rows the loss sees. A batch whose `observation.state` holds a window of frames
+        (`config.observation_delta_indices`, with relabeling) gives its current frame and, in training
+        mode, `relabel_copies` noisy relabeled copies of every row (`training/relabel.py`); any other
+        batch is returned as it is."""
+        keys = list(dict.fromkeys([*self.config.condition_keys, ACTION]))
+        if OBS_STATE not in batch or batch[OBS_STATE].ndim != 3:
+            return batch
+        from lerobot_latent.training.relabel import VelocitySemantics, relabel
+
+        offsets = self.config.observation_delta_indices
+        now = offsets.index(0)
+        current = {key: batch[key][:, now] if batch[key].ndim == 3 else batch[key] for key in keys}
+        if not self.training:
+            return current
+        if self.relabel_dt is None:
+            raise RuntimeError(
+                "--policy.relabel_copies: the policy has no normalization statistics to relabel with; "
+                "build it with dataset statistics (make_policy(..., ds_meta=...)) or call set_relabel_frame."
+            )
+        state_scale, state_offset = self.relabel_state_affine
+        action_scale, action_offset = self.relabel_action_affine
+        noisy, labels, source = relabel(
+            (batch[OBS_STATE] - state_offset) / state_scale,
+            offsets,
+            (current[ACTION] - action_offset) / action_scale,
+            VelocitySemantics(self.relabel_velocity_of, self.relabel_dt),
+            self.config.relabel_copies,
+            self.config.relabel_sigma,
+            *self.relabel_limits,
+        )
+        copies = {key: current[key][source] for key in keys}
+        copies[OBS_STATE] = noisy * state_scale + state_offset
+        copies[ACTION] = labels * action_scale + action_offset
+        return {key: torch.cat([current[key], copies[key]]) for key in keys}
+
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """Training loss on a normalized batch of (state, action) pairs (module docstring)."""
-        terms = self.loss_terms(batch)
+        """Training loss on a normalized batch of (state, action) pairs (module docstring), with
+        noisy-state relabeling when `config.relabel_copies` (`training_batch`)."""
+        terms = self.loss_terms(self.training_batch(batch))
         return terms.pop("loss"), {name: value.item() for name, value in terms.items()}
 
     def loss_terms(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:

@@ -36,6 +36,10 @@ class PlanarTaskConfig(LatentTaskConfig):
     link_length: float = 1.0
     features_map: dict[str, str] = field(default_factory=lambda: {"agent_pos": OBS_STATE, ACTION: ACTION})
 
+    def action_velocity_of(self) -> tuple[int, ...]:
+        """Every action entry is the velocity of the joint angle of the same index (`q ← q + a·dt`)."""
+        return tuple(range(self.features[ACTION].shape[0]))
+
     @property
     def robot_type(self) -> str:
         return "planar_arm"
