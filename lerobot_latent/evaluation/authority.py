@@ -18,8 +18,6 @@ Example:
         --dataset_root=outputs/eating/data/robosuite_feed --output_dir=outputs/authority/cvae
 """
 
-from __future__ import annotations
-
 import json
 import logging
 from dataclasses import dataclass
@@ -343,6 +341,7 @@ def authority_cli(cfg: AuthorityConfig) -> AuthorityResult:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
+    import lerobot_policy_latent_action  # noqa: F401  (registers every --policy.type of lerobot-latent)
     import lerobot_latent.tasks  # noqa: F401  (registers --env.type)
 
     run_cli(authority_cli)
