@@ -12,10 +12,10 @@ import pytest
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_latent.interfaces.operator_input import OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.devices import LatentGamepadConfig, LatentGamepadTeleop
-from lerobot_latent.teleop.teleop import TeleopConfig, run_session
+from lerobot_latent.teleop.session import TeleopConfig, run_session
 
 #: SDL_JOYSTICK_TYPE_GAMECONTROLLER, and an Xbox-like layout: 6 axes, 12 buttons, no hat.
 GAMECONTROLLER, AXES, BUTTONS, HATS = 1, 6, 12, 0
@@ -202,7 +202,7 @@ def test_unplugged_mid_session_sends_zero_then_stops_and_saves(
                 pad.unplug()
             return super()._read()
 
-    monkeypatch.setattr("lerobot_latent.teleop.teleop.make_device", lambda cfg: UnpluggedAfter(cfg))
+    monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: UnpluggedAfter(cfg))
     pad.axis(X, 0.55)
     cfg = session_config(cae_checkpoint, tmp_path / "unplugged", record=True, video=False, episodes=3)
     with caplog.at_level(logging.WARNING):

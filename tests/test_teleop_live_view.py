@@ -10,7 +10,7 @@ from lerobot.configs.policies import PreTrainedConfig
 
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.live_view import draw_overlay
-from lerobot_latent.teleop.teleop import TeleopConfig, run_session
+from lerobot_latent.teleop.session import TeleopConfig, run_session
 
 
 def session_config(checkpoint: Path, output_dir: Path, **kwargs) -> TeleopConfig:

@@ -28,7 +28,7 @@ from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 from lerobot.utils.visualization_utils import init_rerun, log_rerun_data
 from PIL import Image, ImageDraw
 
-from lerobot_latent.interfaces.operator_input import BUTTONS, GRIPPER, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import BUTTONS, GRIPPER, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.policies.latent_action import LatentActionPolicy
 
 #: The timeline of the live view.
