@@ -8,7 +8,7 @@ import json
 import math
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import torch
@@ -31,18 +31,40 @@ from lerobot_latent.training.trainer import TrainResult, train_latent_policy
 RELATIVE = {"recon_rel_pca": "test_mse", "control_rel_pca": "control_error"}
 
 
+#: The fields of `TrainSettings` that are `LatentActionConfig` fields, with its defaults.
+POLICY_FIELDS = (
+    "hidden_dim",
+    "num_layers",
+    "kl_weight",
+    "proportional_weight",
+    "zero_input_weight",
+    "exact_zero_input",
+)
+
+
 @dataclass(frozen=True)
 class TrainSettings:
-    """Training budget and architecture, identical for every model and task."""
+    """Training budget and architecture, identical for every model and task (the architecture and loss
+    fields are `LatentActionConfig`'s, `POLICY_FIELDS`)."""
 
     steps: int = 2500
     batch_size: int = 512
-    hidden_dim: int = 30
-    num_layers: int = 3
-    kl_weight: float = 0.01
+    hidden_dim: int = LatentActionConfig.hidden_dim
+    num_layers: int = LatentActionConfig.num_layers
+    kl_weight: float = LatentActionConfig.kl_weight
     proportional_weight: float = LatentActionConfig.proportional_weight
     zero_input_weight: float = LatentActionConfig.zero_input_weight
     exact_zero_input: bool = LatentActionConfig.exact_zero_input
+
+    @classmethod
+    def of(cls, settings: object) -> TrainSettings:
+        """The settings of any object that has every field (e.g. `ReproduceConfig`)."""
+        return cls(**{item.name: getattr(settings, item.name) for item in fields(cls)})
+
+    def policy_config(self, model: str, latent_dim: int) -> LatentActionConfig:
+        """The policy these settings train."""
+        policy = {name: getattr(self, name) for name in POLICY_FIELDS}
+        return LatentActionConfig(model=model, latent_dim=latent_dim, **policy)
 
 
 @dataclass(frozen=True)
@@ -113,16 +135,7 @@ def _dataset(root: str, task: str) -> LeRobotDataset:
 
 def train_job(job: Job, dataset: LeRobotDataset) -> list[TrainResult]:
     """Train the models of `job`, one per seed: as one ensemble, or one after the other."""
-    config = LatentActionConfig(
-        model=job.model,
-        latent_dim=TASKS[job.task].latent_dim,
-        hidden_dim=job.train.hidden_dim,
-        num_layers=job.train.num_layers,
-        kl_weight=job.train.kl_weight,
-        proportional_weight=job.train.proportional_weight,
-        zero_input_weight=job.train.zero_input_weight,
-        exact_zero_input=job.train.exact_zero_input,
-    )
+    config = job.train.policy_config(job.model, TASKS[job.task].latent_dim)
     steps, batch_size = job.train.steps, job.train.batch_size
     if job.ensemble:
         return train_latent_ensemble(config, dataset, list(job.seeds), steps, batch_size, progress=False)

@@ -40,7 +40,7 @@ from lerobot_latent.evaluation.pipeline import (
 from lerobot_latent.evaluation.report import results_markdown
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.foundations.cli import InputMissingError, fresh_output_dir, run_cli
-from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS, LatentActionConfig
+from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
 from lerobot_latent.training.data import check_dataset_root
 
 #: What `--quick` changes (only where the flag is still at its default).
@@ -88,14 +88,14 @@ class ReproduceConfig:
     models: list[str] = field(default_factory=lambda: list(MODELS))
     seeds: int = 10
     num_pairs: int = 10_000
-    steps: int = 2500
-    batch_size: int = 512
-    hidden_dim: int = 30
-    num_layers: int = 3
-    kl_weight: float = 0.01
-    proportional_weight: float = LatentActionConfig.proportional_weight
-    zero_input_weight: float = LatentActionConfig.zero_input_weight
-    exact_zero_input: bool = LatentActionConfig.exact_zero_input
+    steps: int = TrainSettings.steps
+    batch_size: int = TrainSettings.batch_size
+    hidden_dim: int = TrainSettings.hidden_dim
+    num_layers: int = TrainSettings.num_layers
+    kl_weight: float = TrainSettings.kl_weight
+    proportional_weight: float = TrainSettings.proportional_weight
+    zero_input_weight: float = TrainSettings.zero_input_weight
+    exact_zero_input: bool = TrainSettings.exact_zero_input
     control_pairs: int = 1000
     control_iterations: int = 100
     control_lr: float = 0.3
@@ -182,16 +182,7 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
     """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
     before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
     PCA-relative results for the models it finished."""
-    train = TrainSettings(
-        steps=cfg.steps,
-        batch_size=cfg.batch_size,
-        hidden_dim=cfg.hidden_dim,
-        num_layers=cfg.num_layers,
-        kl_weight=cfg.kl_weight,
-        proportional_weight=cfg.proportional_weight,
-        zero_input_weight=cfg.zero_input_weight,
-        exact_zero_input=cfg.exact_zero_input,
-    )
+    train = TrainSettings.of(cfg)
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
     )

@@ -37,7 +37,7 @@ PROCESSOR_STEP_NAMES = (
 )
 
 
-def action_limits(
+def interface_action_limits(
     n_joints: int, has_gripper: bool, max_joint_velocity: float
 ) -> tuple[list[float], list[float]]:
     """Per-entry bounds of an interface's action: the joint velocities, then the gripper button."""
@@ -84,5 +84,5 @@ def make_end_effector_pre_post_processors(
     `dataset_stats` is accepted for LeRobot's factory and unused: the interface works in physical units.
     """
     config.validate_features()
-    low, high = action_limits(config.n_joints, config.has_gripper, config.max_joint_velocity)
+    low, high = interface_action_limits(config.n_joints, config.has_gripper, config.max_joint_velocity)
     return make_interface_pre_post_processors(config.device, low, high)
