@@ -1,6 +1,3 @@
-"""Teleoperation: the real-time joystick → joint-velocity path (`LatentController`), human input devices
-(`devices`) and interactive sessions (`lerobot-latent-teleop`, `teleop`)."""
-
-from lerobot_latent.runtime.controller import LatentController
-
-__all__ = ["LatentController"]
+"""Teleoperation: human input devices as LeRobot Teleoperators (`devices`), interactive sessions
+(`lerobot-latent-teleop`, `session`) and their live view (`live_view`). The real-time decoder they drive
+is `lerobot_latent.runtime.controller.LatentController`."""
