@@ -3,7 +3,8 @@
 - `base`: the contract (`OperatorView`, `OperatorInput`, `Operator`, `OperatorConfig`, `none`).
 - `configuration_rational`: `--env.operator.type=rational` (the default) and `expert`, the control.
 - `rational`: the noisy-rational operator.
-- `learner`: what the operator learns about an interface (recursive least squares).
+- `learner`: what the operator learns about an interface (recursive least squares, one map per mode or
+  a map that depends on the watched position).
 - `population`: each simulated participant's parameters.
 - `linear`: a known linear interface, to check operators apart from any robot.
 """
@@ -16,7 +17,7 @@ from lerobot_latent.foundations.operator_contract import (
     OperatorView,
 )
 from lerobot_latent.operators.configuration_rational import ExpertOperatorConfig, RationalOperatorConfig
-from lerobot_latent.operators.learner import RLSInterfaceModel
+from lerobot_latent.operators.learner import PositionalRLSInterfaceModel, RLSInterfaceModel
 from lerobot_latent.operators.population import OperatorParams, PopulationRanges
 from lerobot_latent.operators.rational import RationalOperator
 
@@ -29,6 +30,7 @@ __all__ = [
     "OperatorParams",
     "OperatorView",
     "PopulationRanges",
+    "PositionalRLSInterfaceModel",
     "RLSInterfaceModel",
     "RationalOperator",
     "RationalOperatorConfig",

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 from lerobot_latent.foundations.operator_contract import OperatorConfig
 from lerobot_latent.operators.population import PopulationRanges
-from lerobot_latent.operators.rational import RationalOperator
+from lerobot_latent.operators.rational import LEARNERS, RationalOperator
 
 
 @OperatorConfig.register_subclass("rational")
@@ -36,6 +36,10 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
         planning_horizon_s: The horizon over which the person weighs a switch's cost: a switch's value
             is the best progress in the next mode minus `switch_time_s / planning_horizon_s` per press.
         prior_variance: The interface learner's initial covariance (large = no prior knowledge).
+        learner: What the person learns of the interface, per mode: `linear`, one linear map from
+            stick input to the watched point's motion (`RLSInterfaceModel`); `positional`, that map
+            affine in the watched position, for an effect that changes across the workspace
+            (`PositionalRLSInterfaceModel`). docs/operators.md gives the validation of each.
     """
 
     directions: int = 16
@@ -44,6 +48,7 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
     switch_time_s: float = 0.5
     planning_horizon_s: float = 2.0
     prior_variance: float = 100.0
+    learner: str = "linear"
     #: Whether the operator reads the exact effect (`ExpertOperatorConfig`) instead of learning it.
     expert: ClassVar[bool] = False
 
@@ -59,6 +64,10 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         if self.planning_horizon_s <= 0.0 or self.prior_variance <= 0.0:
             raise ValueError("planning_horizon_s and prior_variance must be > 0")
+        if self.learner not in LEARNERS:
+            raise ValueError(
+                f"--env.operator.learner={self.learner} is not a learner: use one of {', '.join(LEARNERS)}"
+            )
 
     def make(self, axes: int, num_modes: int, seed: int, step_s: float | None = None) -> RationalOperator:
         if step_s is None:

@@ -25,12 +25,14 @@ class LinearInterface:
     Attributes:
         maps: One `(dim, axes)` matrix per mode.
         bias: Motion per step with the stick at rest, `(dim,)` (zero if `None`).
-        twist: For `dim == 2`: the maps turn by `twist · position[0]` radians (0: a constant map).
+        twist: For `dim == 2`: the maps turn by an angle that varies linearly with the position, `twist ·
+            position[0]` radians for a number, `twist · position` for a pair (the angle's gradient, in
+            radians per unit of position); 0: a constant map.
     """
 
     maps: list[np.ndarray]
     bias: np.ndarray | None = None
-    twist: float = 0.0
+    twist: float | tuple[float, float] = 0.0
 
     def __post_init__(self) -> None:
         self.maps = [np.asarray(a, dtype=float) for a in self.maps]
@@ -38,7 +40,11 @@ class LinearInterface:
         if any(a.shape != shape for a in self.maps):
             raise ValueError(f"every mode's map must have the same shape (dim, axes), got {shape} and others")
         self.bias = np.zeros(shape[0]) if self.bias is None else np.asarray(self.bias, dtype=float)
-        if self.twist and shape[0] != 2:
+        gradient = np.atleast_1d(np.asarray(self.twist, dtype=float))
+        if gradient.shape not in ((1,), (2,)):
+            raise ValueError(f"twist must be a number or a pair (the angle's gradient), got {self.twist}")
+        self._gradient = np.pad(gradient, (0, 2 - gradient.size))
+        if np.any(self._gradient) and shape[0] != 2:
             raise ValueError(f"twist needs a 2-D point, the maps move {shape[0]} dimensions")
 
     @property
@@ -51,9 +57,9 @@ class LinearInterface:
 
     def map(self, mode: int, position: np.ndarray) -> np.ndarray:
         """The `(dim, axes)` map of `mode` at `position`."""
-        if not self.twist:
+        if not np.any(self._gradient):
             return self.maps[mode]
-        angle = self.twist * float(position[0])
+        angle = float(self._gradient @ np.asarray(position, dtype=float))
         turn = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
         return turn @ self.maps[mode]
 

@@ -15,9 +15,11 @@ the gripper state the view wished a reaction time ago (`OperatorView.gripper`) d
 the person believes the gripper is in (the last one they pressed for; unknown at an episode's start),
 they press for it (+1 close, -1 open) for one step, alongside the stick input.
 
-`rational` learns the interface from experience (`RLSInterfaceModel`, per mode, persisting across
-episodes); `expert` is the same person with the exact one-step effect (`OperatorView.effect`). Neither
-knows which interface it drives: only its number of stick axes and modes (as a participant is told).
+`rational` learns the interface from experience (per mode, persisting across episodes; `learner`
+selects the model: `RLSInterfaceModel`, one map per mode, or `PositionalRLSInterfaceModel`, a map
+that depends on the watched position); `expert` is the same person with the exact one-step effect
+(`OperatorView.effect`). Neither knows which interface it drives: only its number of stick axes and
+modes (as a participant is told).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 
 from lerobot_latent.foundations.operator_contract import Operator, OperatorInput, OperatorView
 from lerobot_latent.foundations.operator_input import BUTTONS, DONE, GRIPPER, MODE
-from lerobot_latent.operators.learner import RLSInterfaceModel
+from lerobot_latent.operators.learner import PositionalRLSInterfaceModel, RLSInterfaceModel
 from lerobot_latent.operators.population import OperatorParams
 
 if TYPE_CHECKING:
@@ -41,6 +43,11 @@ if TYPE_CHECKING:
 #: keeps the person in that mode: they do the bigger job elsewhere first (without it, a person too
 #: imprecise to finish one mode's part within the tolerance would never leave it).
 LEAVE_SHARE = 0.25
+#: The interface learners, by `RationalOperatorConfig.learner`.
+LEARNERS: dict[str, type[RLSInterfaceModel]] = {
+    "linear": RLSInterfaceModel,
+    "positional": PositionalRLSInterfaceModel,
+}
 #: Input kinds in the operator's memory of its own inputs.
 _STICK, _TOGGLE, _DONE = "stick", "toggle", "done"
 
@@ -124,9 +131,13 @@ class RationalOperator(Operator):
 
     # -- the person's model of the interface ---------------------------------------------------------
 
-    def _predict(self, view: OperatorView, latents: np.ndarray, mode: int) -> np.ndarray:
+    def _predict(
+        self, view: OperatorView, latents: np.ndarray, mode: int, position: np.ndarray
+    ) -> np.ndarray:
+        """The motion of inputs `latents` in `mode` from the watched `position` (the learner's belief;
+        the expert's oracle gives it at the current state)."""
         if not self.expert:
-            return self.learner.predict(latents, mode)
+            return self.learner.predict(latents, mode, position)
         if view.effect is None:
             raise ValueError(
                 "the expert operator needs OperatorView.effect (the interface's one-step effect): run it "
@@ -160,7 +171,7 @@ class RationalOperator(Operator):
         if not (math.isfinite(view.tolerance) and view.tolerance > 0):
             raise ValueError(f"OperatorView.tolerance must be a finite distance > 0, got {view.tolerance}")
         if self.learner is None:
-            self.learner = RLSInterfaceModel(
+            self.learner = LEARNERS[self.cfg.learner](
                 self.axes,
                 position.size,
                 self.num_modes,
@@ -197,9 +208,8 @@ class RationalOperator(Operator):
             self._perceived = seen
             issued = self._issued[seen - 1]
             if issued.kind == _STICK and not self.expert:
-                self.learner.update(
-                    issued.latent, issued.mode, self._positions[seen] - self._positions[seen - 1]
-                )
+                before = self._positions[seen - 1]
+                self.learner.update(issued.latent, issued.mode, self._positions[seen] - before, before)
 
     def _choose(self, view: OperatorView, target: np.ndarray) -> tuple[np.ndarray, str]:
         zero = np.zeros(self.axes)
@@ -211,7 +221,7 @@ class RationalOperator(Operator):
         pending = self._issued[self._perceived :]  # inputs whose effect is not visible yet
         for mode in sorted({issued.mode for issued in pending}):
             latents = np.stack([issued.latent for issued in pending if issued.mode == mode])
-            estimate += self._predict(view, latents, mode).sum(axis=0)
+            estimate += self._predict(view, latents, mode, seen).sum(axis=0)
         if not (np.all(np.isfinite(estimate)) and np.all(np.isfinite(target))):
             self._rest_from = None
             return zero, _STICK
@@ -231,7 +241,11 @@ class RationalOperator(Operator):
         self._rest_from = None
 
         modes = [(self.mode + k) % self.num_modes for k in range(self.num_modes)]
-        steps = {m: self._predict(view, self.sticks, m) for m in modes if m == self.mode or self._familiar(m)}
+        steps = {
+            m: self._predict(view, self.sticks, m, estimate)
+            for m in modes
+            if m == self.mode or self._familiar(m)
+        }
         reach = max(float(np.linalg.norm(s, axis=1).max()) for s in steps.values())
         scale = max(min(reach, distance), 1e-6 * reach)
         progress = {
