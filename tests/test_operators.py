@@ -228,11 +228,15 @@ def test_operator_learns_across_episodes():
     interface = INTERFACES["2-axis"]
     operator = RationalOperatorConfig().make(2, 1, 0, step_s=STEP_S)
     assert operator.learner is None
-    run_episode(operator, interface, np.zeros(2), np.array([0.2, 0.1]), TOL, 100, np.random.default_rng(0))
+    episode = run_episode(
+        operator, interface, np.zeros(2), np.array([0.2, 0.1]), TOL, 100, np.random.default_rng(0)
+    )
     learned = operator.learner.theta.copy()
     operator.reset(np.random.default_rng(1))  # a new episode keeps what the participant learned
     assert np.array_equal(operator.learner.theta, learned)
-    assert np.abs(operator.learner.predict(np.eye(2), 0) - interface.maps[0].T).max() < 0.2 * SPEED
+    # where the participant has been (the default learner's map depends on the watched position)
+    prediction = operator.learner.predict(np.eye(2), 0, episode.positions[-1])
+    assert np.abs(prediction - interface.maps[0].T).max() < 0.2 * SPEED
 
 
 def test_expert_is_at_least_as_good_as_the_learner():

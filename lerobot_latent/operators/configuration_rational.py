@@ -36,10 +36,11 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
         planning_horizon_s: The horizon over which the person weighs a switch's cost: a switch's value
             is the best progress in the next mode minus `switch_time_s / planning_horizon_s` per press.
         prior_variance: The interface learner's initial covariance (large = no prior knowledge).
-        learner: What the person learns of the interface, per mode: `linear`, one linear map from
-            stick input to the watched point's motion (`RLSInterfaceModel`); `positional`, that map
-            affine in the watched position, for an effect that changes across the workspace
-            (`PositionalRLSInterfaceModel`). docs/operators.md gives the validation of each.
+        learner: What the person learns of the interface, per mode: `positional` (the default), a
+            linear map from stick input to the watched point's motion that is affine in the watched
+            position, for an effect that changes across the workspace (`PositionalRLSInterfaceModel`);
+            `linear`, one such map everywhere (`RLSInterfaceModel`, the default before).
+            docs/operators.md gives the validation of each.
     """
 
     directions: int = 16
@@ -48,7 +49,7 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
     switch_time_s: float = 0.5
     planning_horizon_s: float = 2.0
     prior_variance: float = 100.0
-    learner: str = "linear"
+    learner: str = "positional"
     #: Whether the operator reads the exact effect (`ExpertOperatorConfig`) instead of learning it.
     expert: ClassVar[bool] = False
 
