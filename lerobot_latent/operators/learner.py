@@ -24,6 +24,8 @@ Both see only what a person sees: the input they gave and the watched position b
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
@@ -130,7 +132,7 @@ class PositionalRLSInterfaceModel(RLSInterfaceModel):
     good.
     """
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.origin: np.ndarray | None = None
 
