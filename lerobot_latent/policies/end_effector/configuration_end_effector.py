@@ -11,6 +11,7 @@ from lerobot.optim.optimizers import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.policies.one_step import OneStepDeltas
 
 ROBOTS = ("panda", "planar")
 #: HARMONIC's eating study (Newman et al. 2018): a Kinova Mico driven by one 2-axis stick in three modes.
@@ -28,7 +29,7 @@ FEED_FORK_TIP = [0.0, 0.0, 0.13]
 
 @PreTrainedConfig.register_subclass("end_effector")
 @dataclass
-class EndEffectorConfig(PreTrainedConfig):
+class EndEffectorConfig(OneStepDeltas, PreTrainedConfig):
     """End-effector teleoperation with mode switching.
 
     The operator's stick (`observation.latent`, axes in [-1, 1]) drives a Cartesian twist of the arm's
@@ -133,18 +134,6 @@ class EndEffectorConfig(PreTrainedConfig):
     @property
     def dwell_steps(self) -> int:
         return round(self.switch_dwell_s * self.fps)
-
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
 
     def get_optimizer_preset(self) -> AdamConfig:
         """Required by LeRobot's config interface; the interface has nothing to train."""

@@ -14,6 +14,7 @@ from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_latent.policies.latent_action.relabel import look_ahead_offsets
+from lerobot_latent.policies.one_step import OneStepDeltas
 
 #: The paper's five embeddings. `c*` models condition the decoder on the state: φ(z, s) instead of φ'(z).
 MODELS = ("pca", "ae", "vae", "cae", "cvae")
@@ -46,7 +47,7 @@ def check_limits(action_min: list[float] | None, action_max: list[float] | None)
 
 @PreTrainedConfig.register_subclass("latent_action")
 @dataclass
-class LatentActionConfig(PreTrainedConfig):
+class LatentActionConfig(OneStepDeltas, PreTrainedConfig):
     """Configuration of the latent-action autoencoder.
 
     An encoder ψ(s, a) embeds a demonstrated (state, action) pair into a low-dimensional latent action z;
@@ -241,14 +242,6 @@ class LatentActionConfig(PreTrainedConfig):
         if not self.relabel_copies:
             return None
         return look_ahead_offsets(self.relabel_horizon, self.relabel_behind)
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
 
     def get_optimizer_preset(self) -> AdamConfig:
         return AdamConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
