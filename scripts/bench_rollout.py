@@ -65,7 +65,7 @@ class WaveOperator(Operator):
 @OperatorConfig.register_subclass("bench_wave")
 @dataclass
 class WaveOperatorConfig(OperatorConfig):
-    def make(self, axes: int, num_modes: int, seed: int) -> WaveOperator:
+    def make(self, axes: int, num_modes: int, seed: int, step_s: float | None = None) -> WaveOperator:
         return WaveOperator(axes)
 
 
