@@ -295,3 +295,46 @@ def test_operator_config_parses_as_a_choice():
         RationalOperatorConfig().make(2, 1, 0)
     with pytest.raises(RuntimeError, match="reset"):
         RationalOperatorConfig().make(2, 1, 0, step_s=STEP_S).act(OperatorView(np.zeros(2), np.ones(2), TOL))
+
+
+# -- the deterministic (noise-free) operator and fixed β ----------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["1-axis", "2-axis", "state-dependent", "2-mode"])
+def test_noise_free_expert_reaches_the_goal_in_every_trial(name):
+    cfg = ExpertOperatorConfig(noise_free=True)
+    episodes = _study(cfg, name, participants=6, episodes=3)
+    assert all(e.done_step is not None and e.final_error <= TOL for e in episodes)
+    if name != "2-mode":  # nearly straight (the population expert wanders: up to 2.7x on 2-axis)
+        assert max(e.path_length / np.linalg.norm(e.goal) for e in episodes) <= 1.1
+
+
+def test_noise_free_operator_is_deterministic_and_leaves_the_defaults_alone():
+    cfg = ExpertOperatorConfig(noise_free=True)
+    params = cfg.participant(3)
+    assert (params.beta, params.reaction_time_s, params.noise) == (np.inf, 0.0, 0.0)
+    assert params.done_threshold == cfg.sample(3).done_threshold  # the participant's own done rule
+    interface = INTERFACES["state-dependent"]
+
+    def inputs(episode_seed):
+        operator = cfg.make(2, 1, 3, step_s=STEP_S)
+        episode = run_episode(
+            operator, interface, np.zeros(2), np.array([0.2, -0.1]), TOL, 100,
+            np.random.default_rng(episode_seed), oracle=True,
+        )  # fmt: skip
+        return np.concatenate([episode.latents, episode.buttons], axis=1)
+
+    assert np.array_equal(inputs(0), inputs(1))  # no random number changes what it does
+    for default in (RationalOperatorConfig(), ExpertOperatorConfig()):
+        assert default.participant(3) == default.sample(3)  # the defaults draw as before
+
+
+def test_fixed_beta_keeps_the_participants_other_parameters():
+    cfg = RationalOperatorConfig(fixed_beta=7.0)
+    for seed in range(5):
+        drawn, fixed = cfg.sample(seed), cfg.participant(seed)
+        assert fixed.beta == 7.0 and dataclasses.replace(drawn, beta=7.0) == fixed
+    with pytest.raises(ValueError, match="fixed_beta"):
+        RationalOperatorConfig(fixed_beta=-1.0)
+    with pytest.raises(ValueError, match="noise_free"):
+        RationalOperatorConfig(fixed_beta=3.0, noise_free=True)

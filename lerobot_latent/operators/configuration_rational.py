@@ -7,12 +7,13 @@ documentation from this file's source whenever a CLI builds its parser.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 from lerobot_latent.foundations.operator_contract import OperatorConfig
-from lerobot_latent.operators.population import PopulationRanges
+from lerobot_latent.operators.population import OperatorParams, PopulationRanges
 from lerobot_latent.operators.rational import RationalOperator
 
 
@@ -36,6 +37,14 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
         planning_horizon_s: The horizon over which the person weighs a switch's cost: a switch's value
             is the best progress in the next mode minus `switch_time_s / planning_horizon_s` per press.
         prior_variance: The interface learner's initial covariance (large = no prior knowledge).
+        fixed_beta: Every participant's β in place of their draw (`inf`: greedy choice), their other
+            parameters drawn as without it, so that runs at several values meet the same participants
+            (`lerobot-latent-study --betas=...`). `beta=[b, b]` also fixes β, but then the other
+            parameters come from another random stream (other participants). `None`: the draw.
+        noise_free: The deterministic operator: every participant with greedy choice (β = ∞), no
+            reaction delay and no stick noise (`OperatorParams.noise_free`); memory and done threshold
+            stay the participant's draw. With `--operator.type=expert`, it separates the interface from
+            the person: what remains is what the interface can do.
     """
 
     directions: int = 16
@@ -44,6 +53,8 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
     switch_time_s: float = 0.5
     planning_horizon_s: float = 2.0
     prior_variance: float = 100.0
+    fixed_beta: float | None = None
+    noise_free: bool = False
     #: Whether the operator reads the exact effect (`ExpertOperatorConfig`) instead of learning it.
     expert: ClassVar[bool] = False
 
@@ -59,6 +70,18 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value}")
         if self.planning_horizon_s <= 0.0 or self.prior_variance <= 0.0:
             raise ValueError("planning_horizon_s and prior_variance must be > 0")
+        if self.fixed_beta is not None and not self.fixed_beta >= 0.0:
+            raise ValueError(f"fixed_beta must be >= 0 (inf: greedy) or None, got {self.fixed_beta}")
+        if self.noise_free and self.fixed_beta is not None:
+            raise ValueError("noise_free fixes β = inf: drop fixed_beta (or noise_free)")
+
+    def participant(self, seed: int) -> OperatorParams:
+        """The parameters of participant `seed`: the population's draw, with `fixed_beta` and
+        `noise_free` applied."""
+        params = self.sample(seed)
+        if self.fixed_beta is not None:
+            params = dataclasses.replace(params, beta=float(self.fixed_beta))
+        return params.noise_free() if self.noise_free else params
 
     def make(self, axes: int, num_modes: int, seed: int, step_s: float | None = None) -> RationalOperator:
         if step_s is None:
@@ -68,7 +91,7 @@ class RationalOperatorConfig(PopulationRanges, OperatorConfig):
             )
         if seed < 0:
             raise ValueError(f"seed (the participant) must be >= 0, got {seed}")
-        return RationalOperator(self, self.sample(seed), axes, num_modes, step_s, expert=self.expert)
+        return RationalOperator(self, self.participant(seed), axes, num_modes, step_s, expert=self.expert)
 
 
 @OperatorConfig.register_subclass("expert")

@@ -6,6 +6,7 @@ the parameter (e.g. `beta=[5, 5]` for one point of a β sensitivity run).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -22,7 +23,8 @@ class OperatorParams:
 
     Attributes:
         beta: Rationality β of the Boltzmann choice over candidate inputs (scores are scale-free,
-            see `RationalOperator`); higher is more deliberate, 0 is uniformly random.
+            see `RationalOperator`); higher is more deliberate, 0 is uniformly random, `inf` is greedy
+            (always the best-scoring input).
         reaction_time_s: Visuomotor delay: the person acts on what they saw this long ago.
         noise: Signal-dependent input noise: the stick lands at `u + noise·‖u‖·ε`, `ε ~ N(0, I)`.
         memory_s: Time constant of what the person remembers of the interface (the learner's
@@ -36,6 +38,11 @@ class OperatorParams:
     noise: float
     memory_s: float
     done_threshold: float
+
+    def noise_free(self) -> OperatorParams:
+        """The same participant without any noise: greedy choice (β = ∞, the best-scoring input), no
+        reaction delay, no stick noise; memory and done threshold unchanged."""
+        return dataclasses.replace(self, beta=math.inf, reaction_time_s=0.0, noise=0.0)
 
     def delay_steps(self, step_s: float) -> int:
         """The reaction time in env steps of `step_s` seconds."""

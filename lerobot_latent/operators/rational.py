@@ -1,19 +1,19 @@
 """The noisy-rational, goal-directed simulated operator (`--env.operator.type=rational`, the default)
 and its expert control (`--env.operator.type=expert`); configured in `configuration_rational`.
 
-Each step the operator chooses among candidate inputs — a grid of stick directions and magnitudes,
-zero, the mode toggle (interfaces with several modes) — by Boltzmann-rational choice with rationality
-β, scoring each by the progress toward its current sub-goal that its *own* model of the interface
-predicts (the toggle: the best stick score plus what switching gains, see `_switch_gain`). The score
-is scale-free: progress divided by the smaller of the largest step the person believes the interface
-can make and the remaining distance, so the best conceivable input scores 1 whatever the task's units
-or the interface's speed, and β means the same on every task and interface. It acts on what it saw
-a reaction time ago (compensating for the inputs it has issued since, with its model, as a Smith
-predictor does), its stick lands with signal-dependent noise, and once it believes the final target
-reached it rests the stick and presses done when it sees the point stay there. The gripper button: when
-the gripper state the view wished a reaction time ago (`OperatorView.gripper`) differs from the state
-the person believes the gripper is in (the last one they pressed for; unknown at an episode's start),
-they press for it (+1 close, -1 open) for one step, alongside the stick input.
+Each step the operator chooses among candidate inputs — a grid of stick directions and magnitudes, zero,
+the mode toggle (interfaces with several modes) — by Boltzmann-rational choice with rationality β (β =
+∞: always the best-scoring input), scoring each by the progress toward its current sub-goal that its
+*own* model of the interface predicts (the toggle: the best stick score plus what switching gains, see
+`_switch_gain`). The score is scale-free: progress divided by the smaller of the largest step the person
+believes the interface can make and the remaining distance, so the best conceivable input scores 1
+whatever the task's units or the interface's speed, and β means the same on every task and interface. It
+acts on what it saw a reaction time ago (compensating for the inputs it has issued since, with its
+model, as a Smith predictor does), its stick lands with signal-dependent noise, and once it believes the
+final target reached it rests the stick and presses done when it sees the point stay there. The gripper
+button: when the gripper state the view wished a reaction time ago (`OperatorView.gripper`) differs from
+the state the person believes the gripper is in (the last one they pressed for; unknown at an episode's
+start), they press for it (+1 close, -1 open) for one step, alongside the stick input.
 
 `rational` learns the interface from experience (`RLSInterfaceModel`, per mode, persisting across
 episodes); `expert` is the same person with the exact one-step effect (`OperatorView.effect`). Neither
@@ -243,9 +243,11 @@ class RationalOperator(Operator):
             scores = np.append(
                 scores, scores.max() + self._switch_gain(error, distance, view.tolerance, steps, reach, modes)
             )
-        logits = self.params.beta * (scores - scores.max())
-        weights = np.exp(logits)
-        choice = int(self._rng.choice(weights.size, p=weights / weights.sum()))
+        if math.isinf(self.params.beta):  # greedy: the best-scoring input (the first of equals)
+            choice = int(np.argmax(scores))
+        else:
+            weights = np.exp(self.params.beta * (scores - scores.max()))
+            choice = int(self._rng.choice(weights.size, p=weights / weights.sum()))
         if choice == len(self.sticks):
             return zero, _TOGGLE
         return self.sticks[choice], _STICK
