@@ -125,6 +125,13 @@ def test_results_have_the_eating_schema_and_paired_tests():
         "out_of_distribution",
         "out_of_distribution_threshold",
         "progress",
+        "rates",
+    }
+    assert results["rates"]["cvae"]["eggs"]["done"] == {
+        "k": 2,
+        "n": 4,
+        "rate": 0.5,
+        "ci": pytest.approx([0.15, 0.85], abs=0.01),
     }
     eggs = results["progress"]["cvae"]["eggs"]
     assert eggs["trials"] == 4
@@ -146,6 +153,7 @@ def test_results_have_the_eating_schema_and_paired_tests():
     assert "t(10) = -6.9, p < .001" in table and "t(10) = -5.1" in table and "| cvae |" in table
     assert "trials that left" in table
     assert "| recipe | flour returned | 1/4 | 1/4 |" in table
+    assert "| end_effector / recipe | 2/4 = 0.50 [0.15, 0.85] | 2/4 = 0.50 [0.15, 0.85] |" in table
 
 
 def test_cooking_flags_quick_and_refusals():

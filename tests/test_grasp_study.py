@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lerobot_latent.coverage import StateCoverage
-from lerobot_latent.studies import grasp
+from lerobot_latent.studies import grasp, study
 from lerobot_latent.studies.grasp import CONDITIONS, MEASURES, TESTED, GraspSettings
 from lerobot_latent.studies.rollouts import Trial
 from lerobot_latent.studies.study import StudyConfig, run_study
@@ -97,7 +97,8 @@ def synthetic_trials() -> dict[str, list[Trial]]:
 def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
     trials = synthetic_trials()
     trained = {"bottle": {"dataset_root": "x"}, "drill": {"dataset_root": "y"}}
-    monkeypatch.setattr(grasp, "run_grasp", lambda *args: (trials, trained))
+    monkeypatch.setattr(grasp, "grasp_conditions", lambda *args: (trials, {name: 1.0 for name in trials}))
+    monkeypatch.setattr(study, "prepare_grasp", lambda *args: ({}, trained))
     demonstrated = np.random.default_rng(1).normal(size=(100, 8))
     coverage = StateCoverage(demonstrated, np.repeat(np.arange(10), 10))
     monkeypatch.setattr(grasp, "state_coverages", lambda trained: {v: coverage for v in trained})
@@ -107,6 +108,7 @@ def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {
         *trials,
+        "rates",
         "tests",
         "coverage",
         "out_of_distribution",
@@ -118,6 +120,8 @@ def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
         assert set(results[name]) == set(MEASURES)
         assert all(value["n"] == 6 and value["std"] >= 0 for value in results[name].values())
     assert results["drill/end_effector"]["success_rate"]["mean"] == pytest.approx(4 / 6)
+    assert results["rates"]["drill/end_effector"]["done"]["k"] == 4
+    assert results["rates"]["drill/cvae"]["reached"]["k"] == 0
     assert results["drill/cvae"]["style_reached"]["mean"] == pytest.approx(1 / 6)  # only style 0.2
     assert [(t["a"], t["b"], t["measure"]) for t in results["tests"]] == [
         (f"{v}/end_effector", f"{v}/cvae", m) for v in ("bottle", "drill") for m in TESTED

@@ -1,10 +1,13 @@
 """`lerobot-latent-study --study=eating` end to end at a tiny size: every output is written, every
 condition ran through LeRobot's rollout with the same participants, and bad flags are refused."""
 
+import dataclasses
 import json
 
+import draccus
 import pytest
 
+from lerobot_latent.operators import ExpertOperatorConfig
 from lerobot_latent.studies.eating import CONDITIONS, EatingSettings
 from lerobot_latent.studies.figures import MEASURES
 from lerobot_latent.studies.study import StudyConfig, run_study
@@ -18,7 +21,17 @@ def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
     run_study(cfg)
     out = tmp_path / "eating"
     results = json.loads((out / "results.json").read_text())
-    assert set(results) == {*CONDITIONS, "tests", "out_of_distribution", "out_of_distribution_threshold"}
+    assert set(results) == {
+        *CONDITIONS,
+        "rates",
+        "tests",
+        "out_of_distribution",
+        "out_of_distribution_threshold",
+    }
+    for condition in CONDITIONS:
+        done, reached = results["rates"][condition]["done"], results["rates"][condition]["reached"]
+        assert done["n"] == reached["n"] == 2 and done["k"] <= reached["k"]
+        assert done["rate"] == results[condition]["success_rate"]["mean"]
     for condition in CONDITIONS:
         counts = results["out_of_distribution"][condition]
         assert counts["trials"] == 2 and 0 <= counts["failed_after_leaving"] <= counts["left"] <= 2
@@ -38,6 +51,7 @@ def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
     )
     table = (out / "results.md").read_text()
     assert "paper: 44/50" in table and "t(158) = 9.39" in table and "trials that left" in table
+    assert "reached the task's region" in table and "95% Wilson" in table
     for figure in ("measures.png", "trajectories.png"):
         assert (out / figure).stat().st_size > 10_000
     run = json.loads((out / "run.json").read_text())
@@ -69,3 +83,68 @@ def test_bars_figure_whiskers_when_the_mean_lies_outside_the_percentiles(tmp_pat
 
     trials = {"cvae": [trial(1.0)] * 19 + [trial(100.0)], "high_assist": [trial(2.0)] * 20}
     assert bars_figure(trials, tmp_path / "bars.png").stat().st_size > 5_000
+
+
+def test_default_eating_study_has_50_trials_per_condition():
+    settings = StudyConfig().eating
+    assert settings.participants * settings.trials == 50
+
+
+def test_beta_sweep_trains_once_and_runs_the_same_participants_at_each_beta(tmp_path, monkeypatch):
+    import numpy as np
+
+    from lerobot_latent.coverage import StateCoverage
+    from lerobot_latent.studies import study
+    from lerobot_latent.studies.rollouts import Trial
+
+    prepared, seen = [], []
+
+    def prepare(output_dir, settings, operator, seed):
+        prepared.append(operator)
+        return {name: (tmp_path, 1) for name in CONDITIONS}, {"dataset_root": "x"}
+
+    def conditions(checkpoints, settings, operator, seed):
+        seen.append(operator)
+        rng = np.random.default_rng(0)
+        beta = operator.participant(0).beta  # participant 0 at this β
+        return {
+            name: [
+                Trial(
+                    i, i < (3 if beta > 5 else 1), 2.0 + i, 1.0, 0.1, rng.random((3, 3)), rng.random((3, 8))
+                )
+                for i in range(4)
+            ]
+            for name in CONDITIONS
+        }
+
+    training = np.random.default_rng(1).random((50, 8))
+    monkeypatch.setattr(study, "prepare_eating", prepare)
+    monkeypatch.setattr(study, "eating_conditions", conditions)
+    monkeypatch.setattr(
+        study, "demonstration_coverage", lambda root: StateCoverage(training, np.arange(50) // 10)
+    )
+    monkeypatch.setattr(study, "bars_figure", lambda *args: None)
+    monkeypatch.setattr(study, "trajectories_figure", lambda *args: None)
+    cfg = draccus.parse(StudyConfig, args=[f"--output_dir={tmp_path / 'sweep'}", "--betas=[3,30,inf]"])
+    results = run_study(cfg)
+    assert len(prepared) == 1 and [op.fixed_beta for op in seen] == [3.0, 30.0, float("inf")]
+    drawn = cfg.operator.sample(2)
+    for op in seen:  # the same participant at each β: only β differs from the population's draw
+        assert dataclasses.replace(op.participant(2), beta=drawn.beta) == drawn
+    assert set(results) == {"3", "30", "inf"}
+    out = tmp_path / "sweep"
+    for folder in ("beta_3", "beta_30", "beta_inf"):
+        assert "β = " in (out / folder / "results.md").read_text()
+    sweep = json.loads((out / "sweep.json").read_text())
+    assert sweep["3"]["cvae"]["done"]["k"] == 1 and sweep["inf"]["cvae"]["done"]["k"] == 3
+    assert "| inf | cvae | 3/4 = 0.75 [" in (out / "sweep.md").read_text()
+
+
+def test_noise_free_expert_and_sweep_flags_parse_and_refuse():
+    cfg = draccus.parse(StudyConfig, args=["--operator.type=expert", "--operator.noise_free=true"])
+    assert cfg.operator.noise_free and cfg.operator.participant(0).noise == 0.0
+    assert draccus.parse(StudyConfig, args=["--operator.fixed_beta=inf"]).operator.fixed_beta == float("inf")
+    with pytest.raises(ValueError, match="drop --operator.noise_free"):
+        StudyConfig(operator=ExpertOperatorConfig(noise_free=True), betas=[3.0])
+    with pytest.raises(ValueError, match="distinct"):
+        StudyConfig(betas=[3.0, 3.0])

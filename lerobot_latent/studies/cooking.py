@@ -40,9 +40,14 @@ from lerobot_latent.studies.demonstrations import (
 )
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
-from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs
+from lerobot_latent.studies.outputs import apply_quick, operator_label, require_at_least, write_study_outputs
 from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json
-from lerobot_latent.studies.statistics import summarize_conditions, t_test
+from lerobot_latent.studies.statistics import (
+    intervals_markdown,
+    success_intervals,
+    summarize_conditions,
+    t_test,
+)
 from lerobot_latent.tasks.robosuite import RobosuiteCookConfig
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
@@ -154,11 +159,12 @@ def train_aligned_cvae(output_dir: Path, settings: CookingSettings, seed: int) -
     return path, trained, {"tool_offset": tool_offset.tolist()}
 
 
-def run_cooking(
+def prepare_cooking(
     output_dir: Path, settings: CookingSettings, operator: OperatorConfig, seed: int = 0
-) -> tuple[dict[str, dict[str, list[Trial]]], dict]:
-    """Both conditions; returns the trials per condition and phase (sub-task or recipe), and what was
-    trained (including the cVAE's training states, for an out-of-distribution measure)."""
+) -> tuple[dict[str, tuple[Path, int, int]], dict]:
+    """Train the cVAE and make the End-Effector checkpoint; returns each condition's checkpoint, number
+    of modes and stick axes, and what was trained (including the cVAE's training states, for an
+    out-of-distribution measure, and the end-effector interface's controlled point)."""
     cvae_path, trained, interface = train_aligned_cvae(output_dir, settings, seed)
     policy = EndEffectorConfig(
         modes=[list(mode) for mode in COOKING_MODES], tool_offset=interface["tool_offset"]
@@ -168,6 +174,18 @@ def run_cooking(
         "cvae": (cvae_path, 1, settings.latent_dim),
         "end_effector": (make_interface(policy, env_cfg, output_dir / "models" / "end_effector"), 2, 4),
     }
+    trained["end_effector"] = interface
+    return checkpoints, trained
+
+
+def cooking_conditions(
+    checkpoints: dict[str, tuple[Path, int, int]],
+    settings: CookingSettings,
+    operator: OperatorConfig,
+    seed: int = 0,
+) -> dict[str, dict[str, list[Trial]]]:
+    """Both conditions with the same participants; returns the trials per condition and phase (sub-task
+    or recipe)."""
     trials: dict[str, dict[str, list[Trial]]] = {}
     for condition in tqdm(CONDITIONS, desc="cooking study", unit="condition"):
         path, num_modes, axes = checkpoints[condition]
@@ -179,15 +197,15 @@ def run_cooking(
             trials[condition][phase] = run_condition(
                 env_cfg, path, settings.participants, 0, 1, start_seed=seed, operators=operators
             )
-    trained["end_effector"] = interface
-    return trials, trained
+    return trials
 
 
 def results_of(trials: dict[str, dict[str, list[Trial]]], coverage: StateCoverage) -> dict:
     """`results.json`: per condition the recipe's measures and each sub-task's success rate; the paired
     t-tests cVAE vs End-Effector on the recipe (negative t: cVAE lower, the paper's sign); the
     out-of-distribution counts over every trial (sub-tasks and recipe) of each condition; how far the
-    trials of each phase got (`progress`: trials that reached each sub-goal)."""
+    trials of each phase got (`progress`: trials that reached each sub-goal); per condition and phase the
+    success rates, done pressed and reached, with 95% Wilson intervals (`rates`)."""
     values = {}
     for name, phases in trials.items():
         values[name] = {m: measure_values(phases["recipe"], m).tolist() for m in MEASURES}
@@ -199,7 +217,13 @@ def results_of(trials: dict[str, dict[str, list[Trial]]], coverage: StateCoverag
     results["out_of_distribution"] = out_of_distribution(every_trial, coverage)
     results["out_of_distribution_threshold"] = coverage.threshold
     results["progress"] = cooking_progress(trials)
+    results["rates"] = {name: success_intervals(phases) for name, phases in trials.items()}
     return results
+
+
+def phase_rates(rates: dict[str, dict[str, dict]]) -> dict[str, dict]:
+    """`results["rates"]` (condition → phase → rates) keyed `"condition / phase"`."""
+    return {f"{name} / {phase}": rate for name, phases in rates.items() for phase, rate in phases.items()}
 
 
 def results_markdown(results: dict, header: str) -> str:
@@ -229,27 +253,37 @@ def results_markdown(results: dict, header: str) -> str:
     lines += out_of_distribution_markdown(
         results["out_of_distribution"], results["out_of_distribution_threshold"]
     )
+    lines += intervals_markdown(phase_rates(results["rates"]), "condition / phase")
     lines += progress_markdown(results["progress"])
     return "\n".join(lines) + "\n"
 
 
 def write_cooking(
-    output_dir: Path, settings: CookingSettings, operator: OperatorConfig, seed: int, quick: bool
+    output_dir: Path,
+    settings: CookingSettings,
+    operator: OperatorConfig,
+    seed: int,
+    quick: bool,
+    prepared: tuple[dict[str, tuple[Path, int, int]], dict],
+    prepare_s: float = 0.0,
 ) -> dict:
-    """Run the study and write `results.json`, `results.md`, `trials.json`, `run.json` and the figures
+    """Run both conditions with the checkpoints of `prepare_cooking` (`prepared`, made in `prepare_s`
+    seconds) and write `results.json`, `results.md`, `trials.json`, `run.json` and the figures
     (`measures.png`: the recipe's measures, as the paper's Fig. 12; `trajectories.png`: the recipes'
-    pour-point paths seen from above, as Fig. 11); return the results."""
+    pour-point paths seen from above, as Fig. 11) into `output_dir`; return the results."""
     start = time.perf_counter()
-    trials, trained = run_cooking(output_dir, settings, operator, seed)
+    checkpoints, trained = prepared
+    trials = cooking_conditions(checkpoints, settings, operator, seed)
     results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
-    elapsed = time.perf_counter() - start
+    elapsed = prepare_s + time.perf_counter() - start
     header = (
         "# The cooking study in silico (Losey et al., ICRA 2020, §VI-B)\n\n"
         f"`lerobot-latent-study --study=cooking{' --quick=true' if quick else ''}`: "
         f"{settings.participants} simulated participants; per condition the three sub-tasks "
         f"({settings.subtask_time_s:.0f} s limit each), then the re-arranged recipe "
         f"({settings.recipe_time_s:.0f} s limit); cVAE trained on {trained['demonstration_s']:.0f} s of "
-        f"demonstrations for {settings.train_steps} steps; operator `{operator.type}`; {elapsed:.0f} s."
+        f"demonstrations for {settings.train_steps} steps; operator `{operator_label(operator)}`; "
+        f"{elapsed:.0f} s ({prepare_s:.0f} s recording and training)."
     )
     per_trial = {
         name: {phase: [trial_json(t) for t in ts] for phase, ts in phases.items()}

@@ -109,10 +109,11 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
 
 
-def run_eating(
+def prepare_eating(
     output_dir: Path, settings: EatingSettings, operator: OperatorConfig, seed: int = 0
-) -> tuple[dict[str, list[Trial]], dict]:
-    """Every condition of the study; returns the recorded trials per condition and what was trained."""
+) -> tuple[dict[str, tuple[Path, int]], dict]:
+    """Train the cVAE and make the shared-autonomy checkpoints; returns each condition's checkpoint and
+    number of modes, and what was trained."""
     cvae_path, trained = train_aligned_cvae(output_dir, settings, seed)
     checkpoints = {"cvae": (cvae_path, 1)}
     for level in ASSIST_LEVELS:
@@ -120,6 +121,16 @@ def run_eating(
         env_cfg = feed_env_config(operator, num_modes=len(policy.modes), axes=policy.axes)
         path = make_interface(policy, env_cfg, output_dir / "models" / level)
         checkpoints[level] = (path, len(policy.modes))
+    return checkpoints, trained
+
+
+def eating_conditions(
+    checkpoints: dict[str, tuple[Path, int]],
+    settings: EatingSettings,
+    operator: OperatorConfig,
+    seed: int = 0,
+) -> dict[str, list[Trial]]:
+    """Every condition with the same participants; returns the recorded trials per condition."""
     trials = {}
     for condition in tqdm(CONDITIONS, desc="eating study", unit="condition"):
         path, num_modes = checkpoints[condition]
@@ -129,4 +140,4 @@ def run_eating(
         trials[condition] = run_condition(
             env_cfg, path, settings.participants, settings.familiarization, settings.trials, start_seed=seed
         )
-    return trials, trained
+    return trials

@@ -14,7 +14,8 @@ from lerobot_latent.studies.rollouts import Trial  # noqa: E402
 
 #: Measure → axis label.
 MEASURES = {
-    "success_rate": "success rate",
+    "success_rate": "success rate (done)",
+    "reached_rate": "reached the task's region",
     "completion_time_s": "completion time (s)",
     "joystick_input": "joystick input (s)",
     "trajectory_length_m": "trajectory length (m)",
@@ -22,8 +23,8 @@ MEASURES = {
 
 
 def measure_values(trials: list[Trial], measure: str) -> np.ndarray:
-    """Per-trial values of a measure (success as 0/1)."""
-    name = "success" if measure == "success_rate" else measure
+    """Per-trial values of a measure (success and reached as 0/1)."""
+    name = {"success_rate": "success", "reached_rate": "reached"}.get(measure, measure)
     return np.array([float(getattr(trial, name)) for trial in trials])
 
 

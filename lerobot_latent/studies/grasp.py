@@ -52,9 +52,19 @@ from lerobot_latent.studies.out_of_distribution import (  # noqa: E402
     out_of_distribution,
     out_of_distribution_markdown,
 )
-from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs  # noqa: E402
+from lerobot_latent.studies.outputs import (  # noqa: E402
+    apply_quick,
+    operator_label,
+    require_at_least,
+    write_study_outputs,
+)
 from lerobot_latent.studies.rollouts import Trial, run_condition, trial_json  # noqa: E402
-from lerobot_latent.studies.statistics import summarize_conditions, t_test  # noqa: E402
+from lerobot_latent.studies.statistics import (  # noqa: E402
+    intervals_markdown,
+    success_intervals,
+    summarize_conditions,
+    t_test,
+)
 from lerobot_latent.tasks.robosuite import GRASP_VARIANTS, RobosuiteGraspConfig  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 
@@ -63,7 +73,8 @@ CONDITIONS = ("cvae", "end_effector")
 GRASP_MODES = [["x", "y"], ["z", "roll"]]
 #: Measure → axis label (per trial).
 MEASURES = {
-    "success_rate": "success rate",
+    "success_rate": "success rate (done)",
+    "reached_rate": "reached the task's region",
     "style_error": "style error |achieved − intended|",
     "style_reached": "style reached (error ≤ tolerance)",
     "completion_time_s": "completion time (s)",
@@ -179,33 +190,46 @@ def end_effector_interface(settings: GraspSettings) -> EndEffectorConfig:
     )
 
 
-def run_grasp(
+def prepare_grasp(
     output_dir: Path, settings: GraspSettings, operator: OperatorConfig, seed: int = 0
-) -> tuple[dict[str, list[Trial]], dict]:
-    """Both conditions on every object; returns the recorded trials per `object/condition` and what was
-    trained per object."""
-    trials, trained = {}, {}
-    for variant in tqdm(settings.objects, desc="grasp study", unit="object"):
+) -> tuple[dict[str, dict[str, Path]], dict]:
+    """Train every object's cVAE and make its end-effector checkpoint; returns the checkpoints per
+    object and condition, and what was trained per object."""
+    checkpoints, trained = {}, {}
+    for variant in tqdm(settings.objects, desc="grasp study: training", unit="object"):
         cvae_path, trained[variant] = train_cvae(output_dir, variant, settings, seed)
         interface = end_effector_interface(settings)
         ee_cfg = grasp_env_config(variant, operator, interface.axes, len(interface.modes), settings)
         ee_path = make_interface(interface, ee_cfg, output_dir / "models" / variant / "end_effector")
+        checkpoints[variant] = {"cvae": cvae_path, "end_effector": ee_path}
+    return checkpoints, trained
+
+
+def grasp_conditions(
+    checkpoints: dict[str, dict[str, Path]], settings: GraspSettings, operator: OperatorConfig, seed: int = 0
+) -> tuple[dict[str, list[Trial]], dict[str, float]]:
+    """Both conditions on every object with the same participants; returns the recorded trials per
+    `object/condition` and each one's rollout time in seconds."""
+    interface = end_effector_interface(settings)
+    axes, modes = interface.axes, len(interface.modes)
+    trials, seconds = {}, {}
+    for variant, paths in tqdm(checkpoints.items(), desc="grasp study", unit="object"):
         setups = {
-            "cvae": (cvae_path, grasp_env_config(variant, operator, 1, 1, settings)),
-            "end_effector": (ee_path, ee_cfg),
+            "cvae": grasp_env_config(variant, operator, 1, 1, settings),
+            "end_effector": grasp_env_config(variant, operator, axes, modes, settings),
         }
-        for condition, (path, env_cfg) in setups.items():
+        for condition, env_cfg in setups.items():
             start = time.perf_counter()
             trials[f"{variant}/{condition}"] = run_condition(
                 env_cfg,
-                path,
+                paths[condition],
                 settings.participants,
                 settings.familiarization,
                 settings.trials,
                 start_seed=seed,
             )
-            trained[variant][f"{condition}_rollout_s"] = time.perf_counter() - start
-    return trials, trained
+            seconds[f"{variant}/{condition}"] = time.perf_counter() - start
+    return trials, seconds
 
 
 def trial_values(trial: Trial, tolerance: float) -> dict[str, float]:
@@ -213,6 +237,7 @@ def trial_values(trial: Trial, tolerance: float) -> dict[str, float]:
     error = float(trial.metrics["style_error"])
     return {
         "success_rate": float(trial.success),
+        "reached_rate": float(trial.reached),
         "style_error": error,
         "style_reached": float(error <= tolerance),
         "completion_time_s": trial.completion_time_s,
@@ -243,8 +268,9 @@ def coverage(trials: list[Trial]) -> dict:
 
 def results_of(trials: dict[str, list[Trial]], tolerance: float, coverages: dict[str, StateCoverage]) -> dict:
     """`results.json`: condition → measure → `{mean, std, n}`, the tests of every object's conditions,
-    each condition's coverage of the style spectrum, and the out-of-distribution counts (each object's
-    trials against its cVAE's training states, `coverages[object]`)."""
+    each condition's coverage of the style spectrum, the out-of-distribution counts (each object's
+    trials against its cVAE's training states, `coverages[object]`), and the success rates, done
+    pressed and reached, with 95% Wilson intervals (`rates`)."""
     values = {
         name: {m: [trial_values(t, tolerance)[m] for t in condition] for m in MEASURES}
         for name, condition in trials.items()
@@ -262,12 +288,13 @@ def results_of(trials: dict[str, list[Trial]], tolerance: float, coverages: dict
         conditions = {name: ts for name, ts in trials.items() if name.split("/")[0] == variant}
         results["out_of_distribution"] |= out_of_distribution(conditions, coverages[variant])
     results["out_of_distribution_threshold"] = {v: coverages[v].threshold for v in objects}
+    results["rates"] = success_intervals(trials)
     return results
 
 
 def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str) -> str:
     """`results.md`: the measures and coverage per object and condition, then the tests."""
-    shown = ("success_rate", "style_error", "style_reached", "completion_time_s")
+    shown = ("success_rate", "reached_rate", "style_error", "style_reached", "completion_time_s")
     lines = [header, "", "| object / condition | " + " | ".join(MEASURES[m] for m in shown)]
     lines[-1] += " | coverage r (intended vs achieved) | achieved range |"
     lines.append("|---" * (len(shown) + 3) + "|")
@@ -291,6 +318,7 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
             f"| {test['a']} − {test['b']}: {test['measure']} | t({test['df']}) = {test['t']:.2f} | "
             f"{test['p']:.3g} |"
         )
+    lines += intervals_markdown(results["rates"], "object / condition")
     for variant, threshold in results["out_of_distribution_threshold"].items():
         counts = {k: v for k, v in results["out_of_distribution"].items() if k.split("/")[0] == variant}
         lines += out_of_distribution_markdown(counts, threshold)
@@ -300,7 +328,7 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
 def measures_figure(results: dict, trials: dict[str, list[Trial]], path: Path) -> Path:
     """One panel per measure: the mean per object and condition, whiskers at ± one standard error of the
     mean (an SD whisker of a success rate would leave [0, 1])."""
-    shown = ("success_rate", "style_error", "style_reached", "completion_time_s")
+    shown = ("success_rate", "reached_rate", "style_error", "style_reached", "completion_time_s")
     objects = list(dict.fromkeys(name.split("/")[0] for name in trials))
     figure, axes = plt.subplots(1, len(shown), figsize=(3.6 * len(shown), 3.2))
     for ax, measure in zip(axes, shown, strict=True):
@@ -361,26 +389,35 @@ def state_coverages(trained: dict[str, dict]) -> dict[str, StateCoverage]:
 
 
 def run_grasp_study(
-    output_dir: Path, settings: GraspSettings, operator: OperatorConfig, seed: int, config: dict
+    output_dir: Path,
+    settings: GraspSettings,
+    operator: OperatorConfig,
+    seed: int,
+    config: dict,
+    prepared: tuple[dict[str, dict[str, Path]], dict],
+    prepare_s: float = 0.0,
 ) -> dict:
-    """Run the study and write `results.json`, `results.md`, `trials.json`, `run.json`, `measures.png`
-    and `styles.png` into `output_dir`; return the results."""
+    """Run both conditions on every object with the checkpoints of `prepare_grasp` (`prepared`, made in
+    `prepare_s` seconds) and write `results.json`, `results.md`, `trials.json`, `run.json`,
+    `measures.png` and `styles.png` into `output_dir`; return the results."""
     start = time.perf_counter()
-    trials, trained = run_grasp(output_dir, settings, operator, seed)
+    checkpoints, trained = prepared
+    trials, rollout_s = grasp_conditions(checkpoints, settings, operator, seed)
     tolerance = RobosuiteGraspConfig().style_tolerance
     results = results_of(trials, tolerance, state_coverages(trained))
-    elapsed = time.perf_counter() - start
+    elapsed = prepare_s + time.perf_counter() - start
     header = (
         "# The grasp-style study in silico (Losey et al., ICRA 2020, appendix, Fig. 13)\n\n"
         f"`lerobot-latent-study --study=grasp`: objects {', '.join(settings.objects)}; "
         f"{settings.participants} simulated participants × {settings.trials} recorded trials per "
         f"condition and object after {settings.familiarization} familiarization trials, {settings.styles} "
         f"evenly spaced intended styles; {settings.demonstrations} demonstrations and "
-        f"{settings.train_steps} training steps per cVAE; operator `{operator.type}`; {elapsed:.0f} s."
+        f"{settings.train_steps} training steps per cVAE; operator `{operator_label(operator)}`; "
+        f"{elapsed:.0f} s ({prepare_s:.0f} s recording and training)."
     )
     per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     measures_figure(results, trials, output_dir / "measures.png")
     styles_figure(trials, tolerance, output_dir / "styles.png")
-    run = {"config": config, "trained": trained, "total_s": elapsed}
+    run = {"config": config, "trained": trained, "rollout_s": rollout_s, "total_s": elapsed}
     write_study_outputs(output_dir, results, results_markdown(results, trials, header), per_trial, run)
     return results

@@ -23,6 +23,16 @@ def require_at_least(flag: str, settings: Any, names: tuple[str, ...], minimum: 
             raise ValueError(f"--{flag}.{name} must be at least {minimum}, got {getattr(settings, name)}.")
 
 
+def operator_label(operator: Any) -> str:
+    """The operator as a study's header names it: its type, and `noise-free` or the fixed β if set."""
+    label = operator.type
+    if getattr(operator, "noise_free", False):
+        label += ", noise-free"
+    if getattr(operator, "fixed_beta", None) is not None:
+        label += f", β = {operator.fixed_beta:g}"
+    return label
+
+
 def write_study_outputs(output_dir: Path, results: dict, markdown: str, trials: dict, run: dict) -> None:
     """Write a study's `results.json`, `results.md`, `trials.json` (per-trial JSON) and `run.json`, and
     print the markdown."""

@@ -37,7 +37,9 @@ RECORDED_SEED_OFFSET = 100_000
 class Trial:
     """The measures of one recorded trial (the paper's dependent measures), and the task's own measures
     at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`;
-    `metrics_max`/`metrics_min` are each measure's extremes over the trial (how far it got)."""
+    `metrics_max`/`metrics_min` are each measure's extremes over the trial (how far it got). `success`
+    is the study's success (done pressed with the task's check holding); `reached` whether the task's
+    check held at any step of the trial (a success has reached, whatever the field says)."""
 
     participant: int
     success: bool
@@ -50,6 +52,10 @@ class Trial:
     goal: tuple[float, ...] = ()
     metrics_max: dict[str, float] = field(default_factory=dict)
     metrics_min: dict[str, float] = field(default_factory=dict)
+    reached: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "reached", bool(self.reached or self.success))
 
 
 def trial_json(trial: Trial) -> dict:
@@ -59,8 +65,9 @@ def trial_json(trial: Trial) -> dict:
 
 
 def measure(record: EpisodeRecord, dt: float) -> Trial:
-    """A trial's measures: success when done was pressed (a timeout without done is a failure), time to
-    the end, integrated stick magnitude and the end-effector path length."""
+    """A trial's measures: success when done was pressed (a timeout without done is a failure), reached
+    when the task's check (`info["is_success"]`) held at any step, time to the end, integrated stick
+    magnitude and the end-effector path length."""
     return Trial(
         participant=record.participant,
         success=bool(record.done_pressed and record.success[-1]),
@@ -73,6 +80,7 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         goal=tuple(float(g) for g in np.asarray(record.goal).reshape(-1)),
         metrics_max=dict(record.metrics_max),
         metrics_min=dict(record.metrics_min),
+        reached=bool(any(record.success)),
     )
 
 

@@ -6,16 +6,26 @@ Example:
     lerobot-latent-study --study=cooking --output_dir=outputs/study/cooking
     lerobot-latent-study --study=grasp --output_dir=outputs/study/grasp
 
+    lerobot-latent-study --study=eating --output_dir=outputs/study/eating_det \
+        --operator.type=expert --operator.noise_free=true          # the deterministic expert
+    lerobot-latent-study --study=eating --output_dir=outputs/study/eating_beta --betas='[3,10,30,inf]'
+
 Simulated participants (`--operator.*`, the noisy-rational operator by default) use every condition
 through LeRobot's own rollout (`eval_policy_all`). Writes `results.json` (condition → measure →
-`{mean, std, n}`, plus `"tests"`: `{measure, a, b, t, df, p}`), `results.md` (ours beside the paper's),
-`run.json` (settings, training and alignment, timings), and PNG figures.
+`{mean, std, n}`, `"rates"`: the success rates done pressed and reached with 95% Wilson intervals,
+`"tests"`: `{measure, a, b, t, df, p}`), `results.md` (ours beside the paper's), `run.json` (settings,
+training and alignment, timings), and PNG figures. `--betas` trains once and runs every condition at each
+fixed β with the same participants: one such set of outputs per β in `beta_<β>/`, and `sweep.json` and
+`sweep.md` (the success rates per β and condition) in `--output_dir`.
 """
 
 import dataclasses
+import json
 import logging
+import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import datasets
 import torch
@@ -24,15 +34,21 @@ from lerobot.configs import parser
 from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.foundations.cli import fresh_output_dir, run_cli
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
-from lerobot_latent.studies.cooking import CookingSettings, write_cooking
+from lerobot_latent.studies.cooking import CookingSettings, phase_rates, prepare_cooking, write_cooking
 from lerobot_latent.studies.demonstrations import demonstration_coverage
-from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
+from lerobot_latent.studies.eating import PAPER, EatingSettings, eating_conditions, prepare_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
-from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
+from lerobot_latent.studies.grasp import GraspSettings, prepare_grasp, run_grasp_study
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
-from lerobot_latent.studies.outputs import apply_quick, require_at_least, write_study_outputs
+from lerobot_latent.studies.outputs import apply_quick, operator_label, require_at_least, write_study_outputs
 from lerobot_latent.studies.rollouts import Trial, trial_json
-from lerobot_latent.studies.statistics import summarize_conditions, t_test
+from lerobot_latent.studies.statistics import (
+    intervals_markdown,
+    rate_cell,
+    success_intervals,
+    summarize_conditions,
+    t_test,
+)
 
 STUDIES = ("eating", "cooking", "grasp")
 #: What `--quick` changes: a CI-sized study.
@@ -50,7 +66,11 @@ class StudyConfig:
         output_dir: Folder for datasets, models and results; must be new or empty unless
             `--overwrite=true`.
         operator: The simulated participants (`--operator.type=rational`, with its population ranges,
-            e.g. `--operator.beta=[10,10]` for one β).
+            e.g. `--operator.fixed_beta=10` for one β; `--operator.type=expert
+            --operator.noise_free=true` for the deterministic expert).
+        betas: A β sweep: train once, then run every condition at each of these fixed β (`inf`: greedy
+            choice) with the same participants (`--operator.fixed_beta`, their other parameters as
+            drawn); outputs per β in `beta_<β>/`, the rates of all in `sweep.md`. Empty: one run.
         eating: Size of the eating study (participants, trials, familiarization, demonstrations, ...).
         cooking: Size of the cooking study (participants, demonstrations, time limits, ...).
         grasp: Size of the grasp-style study (`lerobot_latent.studies.grasp.GraspSettings`).
@@ -62,6 +82,7 @@ class StudyConfig:
     study: str = "eating"
     output_dir: str = "outputs/study"
     operator: OperatorConfig = field(default_factory=default_operator_config)
+    betas: list[float] = field(default_factory=list)
     eating: EatingSettings = field(default_factory=EatingSettings)
     cooking: CookingSettings = field(default_factory=CookingSettings)
     grasp: GraspSettings = field(default_factory=GraspSettings)
@@ -74,6 +95,18 @@ class StudyConfig:
             raise ValueError(f"--study must be one of {list(STUDIES)}, got {self.study!r}.")
         if self.operator.type == "none":
             raise ValueError("A study needs simulated participants: --operator.type=rational (or expert).")
+        if self.betas:
+            if not hasattr(self.operator, "fixed_beta"):
+                raise ValueError(
+                    f"--betas needs an operator with a β (--operator.type=rational or expert), got "
+                    f"{self.operator.type!r}."
+                )
+            if getattr(self.operator, "noise_free", False) or self.operator.fixed_beta is not None:
+                raise ValueError(
+                    "--betas sets each run's β: drop --operator.noise_free and --operator.fixed_beta."
+                )
+            if len(set(self.betas)) != len(self.betas) or not all(b >= 0 for b in self.betas):
+                raise ValueError(f"--betas must be distinct values >= 0 (inf: greedy), got {self.betas}.")
         if self.study == "cooking":
             if self.quick:
                 self.cooking.apply_quick()
@@ -89,12 +122,14 @@ class StudyConfig:
 
 
 def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
-    """`results.json`: per-condition summaries, the paper's t-tests and the out-of-distribution counts."""
+    """`results.json`: per-condition summaries, the success rates (done pressed and reached, with 95%
+    Wilson intervals), the paper's t-tests and the out-of-distribution counts."""
     values = {
         name: {measure: measure_values(condition, measure).tolist() for measure in MEASURES}
         for name, condition in trials.items()
     }
     results = summarize_conditions(values)
+    results["rates"] = success_intervals(trials)
     results["tests"] = [t_test(values, measure, "high_assist", "cvae") for measure in TESTED]
     results["out_of_distribution"] = out_of_distribution(trials, coverage)
     results["out_of_distribution_threshold"] = coverage.threshold
@@ -102,8 +137,10 @@ def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
 
 
 def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str) -> str:
-    """`results.md`: the measures per condition, and the tests beside the paper's."""
-    lines = [header, "", "| condition | " + " | ".join(MEASURES.values()) + " |", "|---" * 5 + "|"]
+    """`results.md`: the measures per condition, the success rates with their intervals, and the tests
+    beside the paper's."""
+    lines = [header, "", "| condition | " + " | ".join(MEASURES.values()) + " |"]
+    lines.append("|---" * (len(MEASURES) + 1) + "|")
     for name in trials:
         cells = [f"{results[name][m]['mean']:.3g} ± {results[name][m]['std']:.2g}" for m in MEASURES]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
@@ -113,6 +150,7 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
     lines += [
         "",
         f"n = {n} trials per condition. cVAE successes: {successes}/{n} (paper: {paper_k}/{paper_n}).",
+        *intervals_markdown(results["rates"]),
         "",
         "Independent t-tests, High Assist vs cVAE (positive t: cVAE lower), beside the paper's t(158):",
         "",
@@ -131,29 +169,101 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
     return "\n".join(lines) + "\n"
 
 
-def run_study(cfg: StudyConfig) -> dict:
-    """Run the study and write its outputs; return the results."""
-    output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite)
-    if cfg.study == "cooking":
-        return write_cooking(output_dir, cfg.cooking, cfg.operator, cfg.seed, cfg.quick)
-    if cfg.study == "grasp":
-        return run_grasp_study(output_dir, cfg.grasp, cfg.operator, cfg.seed, dataclasses.asdict(cfg))
+def write_eating(
+    output_dir: Path, cfg: StudyConfig, operator: OperatorConfig, prepared: tuple, prepare_s: float
+) -> dict:
+    """Run every eating condition with the checkpoints of `prepare_eating` and write the outputs."""
     start = time.perf_counter()
-    trials, trained = run_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
+    checkpoints, trained = prepared
+    trials = eating_conditions(checkpoints, cfg.eating, operator, cfg.seed)
     results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
-    elapsed = time.perf_counter() - start
+    elapsed = prepare_s + time.perf_counter() - start
     header = (
         "# The eating study in silico (Losey et al., ICRA 2020, §VI-A)\n\n"
         f"`lerobot-latent-study --study=eating{' --quick=true' if cfg.quick else ''}`: "
         f"{cfg.eating.participants} simulated participants × {cfg.eating.trials} recorded trials per "
         f"condition after {cfg.eating.familiarization} familiarization trials; operator "
-        f"`{cfg.operator.type}`; {elapsed:.0f} s."
+        f"`{operator_label(operator)}`; {elapsed:.0f} s ({prepare_s:.0f} s recording and training)."
     )
     per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     bars_figure(trials, output_dir / "measures.png")
     trajectories_figure(trials, ("high_assist", "cvae"), output_dir / "trajectories.png")
-    run = {"config": dataclasses.asdict(cfg), "trained": trained, "total_s": elapsed}
+    run = {
+        "config": dataclasses.asdict(cfg),
+        "operator": dataclasses.asdict(operator) | {"type": operator.type},
+        "trained": trained,
+        "total_s": elapsed,
+    }
     write_study_outputs(output_dir, results, results_markdown(results, trials, header), per_trial, run)
+    return results
+
+
+def _prepare(cfg: StudyConfig, output_dir: Path) -> tuple:
+    """Record, train and make every condition's checkpoint (what all runs of a β sweep share)."""
+    if cfg.study == "cooking":
+        return prepare_cooking(output_dir, cfg.cooking, cfg.operator, cfg.seed)
+    if cfg.study == "grasp":
+        return prepare_grasp(output_dir, cfg.grasp, cfg.operator, cfg.seed)
+    return prepare_eating(output_dir, cfg.eating, cfg.operator, cfg.seed)
+
+
+def _conditions(
+    cfg: StudyConfig, output_dir: Path, operator: OperatorConfig, prepared: tuple, prepare_s: float
+) -> dict:
+    """Run every condition with `operator` and write one set of outputs into `output_dir`."""
+    if cfg.study == "cooking":
+        return write_cooking(output_dir, cfg.cooking, operator, cfg.seed, cfg.quick, prepared, prepare_s)
+    if cfg.study == "grasp":
+        config = dataclasses.asdict(cfg)
+        return run_grasp_study(output_dir, cfg.grasp, operator, cfg.seed, config, prepared, prepare_s)
+    return write_eating(output_dir, cfg, operator, prepared, prepare_s)
+
+
+def beta_folder(beta: float) -> str:
+    """The folder of one β of a sweep: `beta_<β>` (`beta_inf` for greedy choice)."""
+    return "beta_inf" if math.isinf(beta) else f"beta_{beta:g}"
+
+
+def sweep_markdown(sweep: dict[str, dict], cfg: StudyConfig) -> str:
+    """`sweep.md`: per β and condition (cooking: and phase), done pressed and reached, with 95% Wilson
+    intervals."""
+    lines = [
+        f"# β sweep of the {cfg.study} study",
+        "",
+        f"`lerobot-latent-study --study={cfg.study}{' --quick=true' if cfg.quick else ''} "
+        f"--betas={list(cfg.betas)}` with operator `{cfg.operator.type}`: the same participants (their "
+        "reaction time, noise, memory and done threshold as drawn) at each fixed β, with the same "
+        "checkpoints. k/n = rate [95% Wilson interval].",
+        "",
+        "| β | condition | done pressed | reached the task's region |",
+        "|---|---|---|---|",
+    ]
+    for beta, rates in sweep.items():
+        for name, rate in rates.items():
+            lines.append(f"| {beta} | {name} | {rate_cell(rate['done'])} | {rate_cell(rate['reached'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_study(cfg: StudyConfig) -> dict:
+    """Run the study and write its outputs; return the results (of a sweep: β → results)."""
+    output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite)
+    start = time.perf_counter()
+    prepared = _prepare(cfg, output_dir)
+    prepare_s = time.perf_counter() - start
+    if not cfg.betas:
+        return _conditions(cfg, output_dir, cfg.operator, prepared, prepare_s)
+    results, sweep = {}, {}
+    for beta in cfg.betas:
+        folder = output_dir / beta_folder(beta)
+        folder.mkdir()
+        operator = dataclasses.replace(cfg.operator, fixed_beta=float(beta))
+        results[f"{beta:g}"] = _conditions(cfg, folder, operator, prepared, prepare_s)
+        rates = results[f"{beta:g}"]["rates"]
+        sweep[f"{beta:g}"] = phase_rates(rates) if cfg.study == "cooking" else rates
+    (output_dir / "sweep.json").write_text(json.dumps(sweep, indent=2))
+    markdown = sweep_markdown(sweep, cfg)
+    (output_dir / "sweep.md").write_text(markdown)
+    print(markdown)
     return results
 
 
