@@ -96,7 +96,11 @@ def synthetic_trials() -> dict[str, list[Trial]]:
 
 def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
     trials = synthetic_trials()
-    trained = {"bottle": {"dataset_root": "x"}, "drill": {"dataset_root": "y"}}
+    held = [{"stick": 0.5, "achieved_style": 0.4, "grasped": True, "max_lift_m": 0.2, "lifted": True}]
+    trained = {
+        "bottle": {"dataset_root": "x", "held_stick": held},
+        "drill": {"dataset_root": "y", "held_stick": []},
+    }
     monkeypatch.setattr(grasp, "run_grasp", lambda *args: (trials, trained))
     demonstrated = np.random.default_rng(1).normal(size=(100, 8))
     coverage = StateCoverage(demonstrated, np.repeat(np.arange(10), 10))
@@ -111,7 +115,9 @@ def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
         "coverage",
         "out_of_distribution",
         "out_of_distribution_threshold",
+        "held_stick",
     }
+    assert results["held_stick"] == {"bottle": held, "drill": []}
     assert set(results["out_of_distribution"]) == set(trials)
     assert all(counts["trials"] == 6 for counts in results["out_of_distribution"].values())
     for name in trials:
@@ -131,9 +137,74 @@ def test_outputs_schema_from_synthetic_trials(tmp_path, monkeypatch):
         "trials that left" in table
         and "| drill/cvae |" in table
         and "drill/end_effector − drill/cvae: style_error" in table
+        and "| bottle | +0.50 | +0.40 | yes | 0.200 | yes |" in table
+        and "the style latent (`--grasp.latent=style`" in table
     )
     for figure in ("measures.png", "styles.png"):
         assert (out / figure).stat().st_size > 10_000
     per_trial = json.loads((out / "trials.json").read_text())
     assert per_trial["bottle/cvae"][0]["goal"] == [-1.0] and "robot_states" not in per_trial["bottle/cvae"][0]
     assert json.loads((out / "run.json").read_text())["trained"]["drill"]["dataset_root"] == "y"
+
+
+def test_the_default_cvae_is_the_style_latent_and_the_flag_switches_to_the_velocity_latent(monkeypatch):
+    """`--grasp.latent`: the paper's decoder by default (no zero-input construction, no proportionality,
+    no deadband); `velocity` gives the policy's joystick-ready defaults; both reach the trainer."""
+    import draccus
+
+    from lerobot_latent.policies.latent_action import LatentActionConfig
+
+    style = grasp.cvae_config(GraspSettings())
+    assert GraspSettings().latent == "style"
+    assert (style.exact_zero_input, style.proportional_weight, style.deadband) == (False, 0.0, 0.0)
+    cfg = draccus.parse(StudyConfig, args=["--study=grasp", "--grasp.latent=velocity"])
+    velocity = grasp.cvae_config(cfg.grasp)
+    defaults = LatentActionConfig()
+    assert (velocity.exact_zero_input, velocity.proportional_weight, velocity.deadband) == (
+        defaults.exact_zero_input,
+        defaults.proportional_weight,
+        defaults.deadband,
+    )
+    with pytest.raises(ValueError, match="--grasp.latent"):
+        GraspSettings(latent="position")
+    with pytest.raises(ValueError, match="--grasp.held_stick"):
+        GraspSettings(held_stick=[2.0])
+    trained = []
+
+    def train(config, dataset, steps, seed):
+        trained.append(config)
+        raise RuntimeError("stop after the config")
+
+    monkeypatch.setattr(grasp, "record_demonstrations", lambda *args: None)
+    monkeypatch.setattr(grasp, "train_latent_policy", train)
+    for settings in (GraspSettings(), cfg.grasp):
+        with pytest.raises(RuntimeError, match="stop"):
+            grasp.train_cvae(None, "drill", settings, 0)
+    assert [c.exact_zero_input for c in trained] == [False, True]
+    assert [(c.model, c.latent_dim) for c in trained] == [("cvae", 1)] * 2
+
+
+def test_held_stick_holds_each_value_for_the_whole_trial(monkeypatch):
+    """The held-stick check feeds one constant stick value per trial to the decoder, from the task's
+    start, and reports what the task's info says."""
+    from lerobot_latent.tasks.robosuite import RobosuiteGraspConfig
+
+    seen = []
+
+    class Controller:
+        def step(self, z, q):
+            seen.append((float(z[0]), q.shape))
+            action = np.zeros(8)
+            action[1] = 0.5 * z[0]  # the shoulder moves with the stick
+            return action
+
+    monkeypatch.setattr(grasp.LatentController, "from_pretrained", lambda path: Controller())
+    settings = GraspSettings(held_stick=[-1.0, 0.0, 1.0], time_limit_s=0.5)
+    rows = grasp.held_stick("ckpt", "drill", settings, seed=3)
+    steps = round(0.5 * RobosuiteGraspConfig().fps)
+    assert [z for z, _ in seen] == [-1.0] * steps + [0.0] * steps + [1.0] * steps
+    assert all(shape == (8,) for _, shape in seen)
+    assert [row["stick"] for row in rows] == [-1.0, 0.0, 1.0]
+    assert all(set(row) == {"stick", "achieved_style", "grasped", "max_lift_m", "lifted"} for row in rows)
+    assert not any(row["grasped"] or row["lifted"] for row in rows)  # 0.5 s grasps nothing
+    assert rows[0]["achieved_style"] != rows[2]["achieved_style"]

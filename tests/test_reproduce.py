@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from lerobot_latent.evaluation.reproduce import ReproduceConfig
+from lerobot_latent.evaluation.reproduce import REACH_STYLE, ReproduceConfig
 
 TASKS = ["planar_sine", "planar_rotate", "planar_circle", "planar_reach"]
 MODELS = ["pca", "ae", "vae", "cae", "cvae"]
@@ -55,7 +55,9 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
     ]
     subprocess.run(command, check=True, capture_output=True, timeout=300)
     results = json.loads((output_dir / "results.json").read_text())
-    assert list(results) == TASKS
+    assert list(results) == [*TASKS, REACH_STYLE]
+    assert list(results[REACH_STYLE]) == MODELS
+    assert set(results[REACH_STYLE]["cvae"]) == EXPECTED["planar_reach"]
     for task in TASKS:
         assert list(results[task]) == MODELS
         for model in MODELS:
@@ -137,3 +139,46 @@ def test_resume_runs_only_the_missing_jobs_and_gives_the_same_results(tmp_path):
     run = json.loads((tmp_path / "run" / "run.json").read_text())
     assert run["resumed_models"] == len(kept) == 3
     assert len(log.read_text().splitlines()) == 4
+
+
+def test_reach_is_reported_with_the_style_latent_beside_todays(tmp_path):
+    """`--reach_style` (on by default) trains Reach's models again with the paper's decoder and loss on the
+    same dataset, and `results.md` shows both; off, or with the style settings already, it is not run."""
+    from lerobot_latent.evaluation.reproduce import make_jobs, reach_style, reproduce
+
+    settings = dict(
+        output_dir=str(tmp_path / "run"),
+        tasks=["planar_reach"],
+        models=["pca", "cvae"],
+        seeds=1,
+        num_pairs=400,
+        steps=60,
+        control_pairs=5,
+        control_iterations=2,
+        workers=1,
+    )
+    results = reproduce(ReproduceConfig(**settings))
+    assert list(results) == ["planar_reach", REACH_STYLE]
+    style = results[REACH_STYLE]
+    assert style["pca"]["recon_rel_pca"]["mean"] == pytest.approx(1.0)
+    assert (
+        style["cvae"]["reach_final_dist"]["mean"]
+        != results["planar_reach"]["cvae"]["reach_final_dist"]["mean"]
+    )
+    table = (tmp_path / "run" / "results.md").read_text()
+    today, paper = results["planar_reach"]["cvae"]["reach_final_dist"]["mean"], "(0.48)"
+    row = next(line for line in table.splitlines() if line.startswith("| cvae |") and "→" in line)
+    assert f"{today:.3g} → {style['cvae']['reach_final_dist']['mean']:.3g} {paper}" in row
+    assert f"## {REACH_STYLE}" in table
+    saved = json.loads(
+        (tmp_path / "run" / "models" / "planar_reach_style_latent" / "cvae" / "config.json").read_text()
+    )
+    assert (saved["exact_zero_input"], saved["proportional_weight"]) == (False, 0.0)
+    assert len((tmp_path / "run" / "measured_reach_style.jsonl").read_text().splitlines()) == 2
+    jobs = make_jobs(ReproduceConfig(**settings), tmp_path, style=True)
+    assert {(job.task, job.train.exact_zero_input, job.train.proportional_weight) for job in jobs} == {
+        ("planar_reach", False, 0.0)
+    }
+    assert not reach_style(ReproduceConfig(**settings, reach_style=False))
+    assert not reach_style(ReproduceConfig(**settings, exact_zero_input=False, proportional_weight=0.0))
+    assert not reach_style(ReproduceConfig(**{**settings, "tasks": ["planar_sine"]}))

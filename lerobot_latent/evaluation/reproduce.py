@@ -27,6 +27,7 @@ from lerobot.configs import parser
 
 from lerobot_latent.evaluation.evaluate import EvalSettings
 from lerobot_latent.evaluation.figures import make_figures
+from lerobot_latent.evaluation.paper import PAPER
 from lerobot_latent.evaluation.pipeline import (
     Job,
     Measured,
@@ -37,7 +38,7 @@ from lerobot_latent.evaluation.pipeline import (
     record_tasks,
     run_jobs,
 )
-from lerobot_latent.evaluation.report import results_markdown
+from lerobot_latent.evaluation.report import METRICS, results_markdown, results_table
 from lerobot_latent.evaluation.tasks import TASKS
 from lerobot_latent.foundations.cli import InputMissingError, fresh_output_dir, run_cli
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS
@@ -45,6 +46,11 @@ from lerobot_latent.training.data import check_dataset_root
 
 #: What `--quick` changes (only where the flag is still at its default).
 QUICK = {"seeds": 3, "num_pairs": 3000, "steps": 1000, "control_pairs": 200}
+#: The Reach models with the style latent (`--reach_style`) in `results.json` and `results.md`.
+REACH_STYLE = "planar_reach (style latent)"
+#: The style latent's decoder settings: the paper's decoder and loss (f(z, s) as is, no proportionality
+#: term), under which a z held for the whole episode names a goal.
+STYLE_LATENT = {"exact_zero_input": False, "proportional_weight": 0.0}
 
 
 @dataclass
@@ -68,6 +74,11 @@ class ReproduceConfig:
         zero_input_weight: Weight of the zero-input part of the proportionality term, for every model
             (the policy's default; only with `exact_zero_input=false`).
         exact_zero_input: Decode with f(z, s) − f(0, s) + a₀, for every model (the policy's default).
+        reach_style: Also train every model on Reach with the style latent (`STYLE_LATENT`: the paper's
+            decoder and loss, `exact_zero_input=false`, `proportional_weight=0`), on the same dataset,
+            seeds and budget, and report it as `planar_reach (style latent)` beside Reach with the
+            settings above. Needs `planar_reach` in `--tasks`; skipped when the settings above already
+            are the style latent's.
         control_pairs: (start, goal) pairs of the controllability search per model.
         control_iterations: Adam iterations of the controllability search.
         control_lr: Adam learning rate of the controllability search.
@@ -96,6 +107,7 @@ class ReproduceConfig:
     proportional_weight: float = TrainSettings.proportional_weight
     zero_input_weight: float = TrainSettings.zero_input_weight
     exact_zero_input: bool = TrainSettings.exact_zero_input
+    reach_style: bool = True
     control_pairs: int = 1000
     control_iterations: int = 100
     control_lr: float = 0.3
@@ -178,11 +190,22 @@ def read_measured(log: Path) -> list[Measured]:
     return [(row["task"], row["model"], row["seed"], row["measured"]) for row in rows]
 
 
-def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
+def reach_style(cfg: ReproduceConfig) -> bool:
+    """Whether the run adds Reach with the style latent (`--reach_style`)."""
+    already = not cfg.exact_zero_input and cfg.proportional_weight == 0
+    return cfg.reach_style and "planar_reach" in cfg.tasks and not already
+
+
+def make_jobs(cfg: ReproduceConfig, output_dir: Path, style: bool = False) -> list[Job]:
     """Every (task, model) in groups of `--seeds_per_job` seeds: the first group of every (task, model)
     before the second, the cheap PCA fits of a group first, so that an interrupted run has complete,
-    PCA-relative results for the models it finished."""
+    PCA-relative results for the models it finished. `style`: instead, Reach's models with the style
+    latent (`--reach_style`), their seed-0 checkpoints under `models/planar_reach_style_latent/`."""
     train = TrainSettings.of(cfg)
+    tasks = cfg.tasks
+    if style:
+        train = dataclasses.replace(train, **STYLE_LATENT)
+        tasks = ["planar_reach"]
     evaluation = EvalSettings(
         control_pairs=cfg.control_pairs, control_iterations=cfg.control_iterations, control_lr=cfg.control_lr
     )
@@ -198,10 +221,12 @@ def make_jobs(cfg: ReproduceConfig, output_dir: Path) -> list[Job]:
             dataset_root=str(dataset_root(output_dir, task)),
             train=train,
             evaluation=evaluation,
-            save_dir=str(output_dir / "models" / task / model) if 0 in seeds else None,
+            save_dir=str(output_dir / "models" / (f"{task}_style_latent" if style else task) / model)
+            if 0 in seeds
+            else None,
         )
         for seeds in groups
-        for task in cfg.tasks
+        for task in tasks
         for model in cfg.models
     ]
     return sorted(jobs, key=lambda job: (job.seeds[0], job.model != "pca"))
@@ -243,8 +268,24 @@ def reproduce(cfg: ReproduceConfig) -> dict:
     ]
     runs = earlier + run_jobs(jobs, cfg.workers, log)
     timings["train_evaluate_s"] = time.perf_counter() - start
+    tasks = list(cfg.tasks)
+    if reach_style(cfg):  # its own log: its models are Reach's, with other training settings
+        start = time.perf_counter()
+        style_log = output_dir / "measured_reach_style.jsonl"
+        style_earlier = read_measured(style_log) if cfg.resume else []
+        measured = {(model, seed) for _, model, seed, _ in style_earlier}
+        jobs = [
+            job
+            for job in make_jobs(cfg, output_dir, style=True)
+            if not all((job.model, seed) in measured for seed in job.seeds)
+        ]
+        style_runs = style_earlier + run_jobs(jobs, cfg.workers, style_log)
+        earlier += style_earlier
+        runs += [(REACH_STYLE, model, seed, values) for _, model, seed, values in style_runs]
+        tasks.append(REACH_STYLE)
+        timings["reach_style_s"] = time.perf_counter() - start
     results = aggregate(runs)
-    results = {task: {m: results[task][m] for m in cfg.models} for task in cfg.tasks}
+    results = {task: {m: results[task][m] for m in cfg.models} for task in tasks}
 
     start = time.perf_counter()
     make_figures(output_dir, cfg.tasks)
@@ -264,7 +305,10 @@ def reproduce(cfg: ReproduceConfig) -> dict:
         f"(batch {cfg.batch_size}) for every neural model; total {timings['total_s']:.0f} s wall, "
         f"{timings['cpu_s']:.0f} s CPU (load average {load['start'][0]:.1f} at the start)."
     )
-    (output_dir / "results.md").write_text(results_markdown(results, header))
+    markdown = results_markdown({task: results[task] for task in cfg.tasks}, header)
+    if REACH_STYLE in results:
+        markdown += reach_style_markdown(results)
+    (output_dir / "results.md").write_text(markdown)
     (output_dir / "run.json").write_text(
         json.dumps(
             {
@@ -276,8 +320,39 @@ def reproduce(cfg: ReproduceConfig) -> dict:
             indent=2,
         )
     )
-    print(results_markdown(results, header))
+    print(markdown)
     return results
+
+
+#: Reach's measures compared between today's latent and the style latent in `results.md`.
+REACH_COMPARED = ("reach_final_dist", "reach_path_length", "recon_rel_pca", "control_rel_pca")
+
+
+def reach_style_markdown(results: dict) -> str:
+    """`results.md`'s Reach with the style latent: today's settings beside it per model (the paper's value
+    in parentheses), then its full table."""
+    today, style = results["planar_reach"], results[REACH_STYLE]
+    lines = [
+        f"## {REACH_STYLE}",
+        "",
+        "Reach's models trained again with the paper's decoder and loss (`exact_zero_input=false`, "
+        "`proportional_weight=0`: z held for the whole episode names a goal), on the same dataset, seeds "
+        "and budget; each cell is the settings above → the style latent (the paper's value in parentheses).",
+        "",
+        "| model | " + " | ".join(METRICS[name] for name in REACH_COMPARED) + " |",
+        "|---" * (len(REACH_COMPARED) + 1) + "|",
+    ]
+    for model in style:
+        cells = []
+        for name in REACH_COMPARED:
+            paper = PAPER.get("planar_reach", {}).get(model, {}).get(name)
+            cell = f"{today[model][name]['mean']:.3g} → {style[model][name]['mean']:.3g}"
+            cells.append(cell + ("" if paper is None else f" ({paper[0]:.3g})"))
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    n = next(iter(next(iter(style.values())).values()))["n"]
+    lines += ["", f"Every measure with the style latent, mean ± SD over {n} seeds:", ""]
+    lines.append(results_table({"planar_reach": style}, "planar_reach"))
+    return "\n\n" + "\n".join(lines) + "\n"
 
 
 @parser.wrap()

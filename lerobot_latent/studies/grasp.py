@@ -43,6 +43,7 @@ from lerobot_latent.coverage import StateCoverage  # noqa: E402
 from lerobot_latent.foundations.operator_contract import OperatorConfig  # noqa: E402
 from lerobot_latent.policies.end_effector import EndEffectorConfig  # noqa: E402
 from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
+from lerobot_latent.runtime.controller import LatentController  # noqa: E402
 from lerobot_latent.studies.demonstrations import (  # noqa: E402
     demonstration_coverage,
     record_demonstrations,
@@ -85,6 +86,19 @@ QUICK = {
 }
 
 
+#: `--grasp.latent` → the cVAE's decoder settings (`LatentActionConfig` fields). `style`: the paper's
+#: decoder and loss (appendix: z chooses the grasp, the robot reaches whatever the input), with no
+#: deadband, since z = 0 is a style like any other; `velocity`: the policy's joystick-ready defaults.
+LATENTS = {
+    "style": {"exact_zero_input": False, "proportional_weight": 0.0, "deadband": 0.0},
+    "velocity": {
+        "exact_zero_input": LatentActionConfig.exact_zero_input,
+        "proportional_weight": LatentActionConfig.proportional_weight,
+        "deadband": LatentActionConfig.deadband,
+    },
+}
+
+
 @dataclass
 class GraspSettings:
     """How big the grasp-style study is (`--grasp.*`).
@@ -99,8 +113,13 @@ class GraspSettings:
         time_limit_s: A trial without a done press ends (as a failure) after this long.
         demonstrations: Grasp demonstrations recorded per object (20 × 5.5 s = 110 s by default).
         train_steps: Training steps of each cVAE.
-        proportional_weight: The cVAE's proportionality weight (`LatentActionConfig`; 1 makes the latent
-            joystick-ready, 0 is the paper's loss alone).
+        latent: What the cVAE's 1-DoF latent is (`LATENTS`): `style` (the default, the paper's decoder:
+            the paper's loss alone, f(z, s) decoded as is and no deadband, so z picks *how* and the
+            decoder supplies the reach at every z) or `velocity` (the project's joystick-ready decoder:
+            z = 0 stops and a smaller z moves slower).
+        held_stick: Stick values each held constant for a whole trial, without an operator, to check
+            what the cVAE does with no steering (the paper: "regardless of the user's input, the robot
+            autonomously performed the high-level reaching motion"); empty for none.
         linear_speed: End-effector teleoperation's speed at full deflection, m/s.
         angular_speed: End-effector teleoperation's pitch rate at full deflection, rad/s.
         workers: Recording processes.
@@ -114,7 +133,8 @@ class GraspSettings:
     time_limit_s: float = 15.0
     demonstrations: int = 20
     train_steps: int = 5000
-    proportional_weight: float = 1.0
+    latent: str = "style"
+    held_stick: list[float] = field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
     linear_speed: float = 0.1
     angular_speed: float = 0.5
     workers: int = 2
@@ -128,6 +148,10 @@ class GraspSettings:
         )
         if self.familiarization < 0:
             raise ValueError(f"--grasp.familiarization must be non-negative, got {self.familiarization}.")
+        if self.latent not in LATENTS:
+            raise ValueError(f"--grasp.latent must be one of {list(LATENTS)}, got {self.latent!r}.")
+        if not all(math.isfinite(z) and -1 <= z <= 1 for z in self.held_stick):
+            raise ValueError(f"--grasp.held_stick values must lie in [-1, 1], got {self.held_stick}.")
         for name in ("time_limit_s", "linear_speed", "angular_speed"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"--grasp.{name} must be positive, got {getattr(self, name)}.")
@@ -154,13 +178,53 @@ def grasp_env_config(
     return env_cfg
 
 
+def cvae_config(settings: GraspSettings) -> LatentActionConfig:
+    """The 1-DoF cVAE of `settings.latent` (`LATENTS`), otherwise the policy's defaults."""
+    return LatentActionConfig(model="cvae", latent_dim=1, **LATENTS[settings.latent])
+
+
+def held_stick(checkpoint: Path, variant: str, settings: GraspSettings, seed: int) -> list[dict]:
+    """Each of `settings.held_stick` held for a whole trial from the task's start (no operator, the
+    decoder alone through `LatentController`, `settings.time_limit_s`): per value the achieved style at
+    the end, whether the object was ever grasped, the largest lift, and whether it was ever grasped and
+    lifted by the task's `lift_height` at once (in whatever style it reached)."""
+    controller = LatentController.from_pretrained(checkpoint)
+    env_cfg = RobosuiteGraspConfig(task_variant=variant, render_mode=None)
+    env = env_cfg.make_env()
+    steps = round(settings.time_limit_s * env_cfg.fps)
+    rows = []
+    try:
+        for z in settings.held_stick:
+            observation, info = env.reset(seed=seed)
+            grasped, lift, lifted = False, 0.0, False
+            for _ in range(steps):
+                action = controller.step(np.array([z]), observation["agent_pos"])
+                observation, _, terminated, truncated, info = env.step(action)
+                grasped, lift = grasped or bool(info["grasped"]), max(lift, float(info["lift"]))
+                lifted = lifted or (bool(info["grasped"]) and float(info["lift"]) >= env_cfg.lift_height)
+                if terminated or truncated:
+                    break
+            rows.append(
+                {
+                    "stick": float(z),
+                    "achieved_style": float(info["achieved_style"]),
+                    "grasped": grasped,
+                    "max_lift_m": lift,
+                    "lifted": lifted,
+                }
+            )
+    finally:
+        env.close()
+    return rows
+
+
 def train_cvae(output_dir: Path, variant: str, settings: GraspSettings, seed: int) -> tuple[Path, dict]:
     """Record the object's demonstrations and train its 1-DoF cVAE; return the checkpoint and a summary
     (training metrics and the dataset's root, whose states the cVAE was trained on)."""
     env = RobosuiteGraspConfig(task_variant=variant)
     name = f"robosuite_grasp_{variant}"
     dataset = record_demonstrations(output_dir, name, env, settings.demonstrations, seed, settings.workers)
-    config = LatentActionConfig(model="cvae", latent_dim=1, proportional_weight=settings.proportional_weight)
+    config = cvae_config(settings)
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     path = output_dir / "models" / variant / "cvae"
     save_checkpoint(result, path)
@@ -187,6 +251,7 @@ def run_grasp(
     trials, trained = {}, {}
     for variant in tqdm(settings.objects, desc="grasp study", unit="object"):
         cvae_path, trained[variant] = train_cvae(output_dir, variant, settings, seed)
+        trained[variant]["held_stick"] = held_stick(cvae_path, variant, settings, seed)
         interface = end_effector_interface(settings)
         ee_cfg = grasp_env_config(variant, operator, interface.axes, len(interface.modes), settings)
         ee_path = make_interface(interface, ee_cfg, output_dir / "models" / variant / "end_effector")
@@ -297,6 +362,28 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
     return "\n".join(lines) + "\n"
 
 
+def held_stick_markdown(held: dict[str, list[dict]]) -> list[str]:
+    """The held-stick check per object (`held_stick`), as Markdown lines."""
+    if not any(held.values()):
+        return []
+    lines = [
+        "",
+        "The cVAE with the stick held constant for a whole trial, no operator (does the decoder reach, "
+        "grasp and lift by itself, and does the held value choose the style?):",
+        "",
+        "| object | stick | achieved style | grasped | max lift (m) | grasped and lifted |",
+        "|---|---|---|---|---|---|",
+    ]
+    for variant, rows in held.items():
+        for row in rows:
+            lines.append(
+                f"| {variant} | {row['stick']:+.2f} | {row['achieved_style']:+.2f} | "
+                f"{'yes' if row['grasped'] else 'no'} | {row['max_lift_m']:.3f} | "
+                f"{'yes' if row['lifted'] else 'no'} |"
+            )
+    return lines
+
+
 def measures_figure(results: dict, trials: dict[str, list[Trial]], path: Path) -> Path:
     """One panel per measure: the mean per object and condition, whiskers at ± one standard error of the
     mean (an SD whisker of a success rate would leave [0, 1])."""
@@ -369,6 +456,7 @@ def run_grasp_study(
     trials, trained = run_grasp(output_dir, settings, operator, seed)
     tolerance = RobosuiteGraspConfig().style_tolerance
     results = results_of(trials, tolerance, state_coverages(trained))
+    results["held_stick"] = {variant: info["held_stick"] for variant, info in trained.items()}
     elapsed = time.perf_counter() - start
     header = (
         "# The grasp-style study in silico (Losey et al., ICRA 2020, appendix, Fig. 13)\n\n"
@@ -376,11 +464,14 @@ def run_grasp_study(
         f"{settings.participants} simulated participants × {settings.trials} recorded trials per "
         f"condition and object after {settings.familiarization} familiarization trials, {settings.styles} "
         f"evenly spaced intended styles; {settings.demonstrations} demonstrations and "
-        f"{settings.train_steps} training steps per cVAE; operator `{operator.type}`; {elapsed:.0f} s."
+        f"{settings.train_steps} training steps per cVAE, the {settings.latent} latent "
+        f"(`--grasp.latent={settings.latent}`: {LATENTS[settings.latent]}); operator `{operator.type}`; "
+        f"{elapsed:.0f} s."
     )
     per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     measures_figure(results, trials, output_dir / "measures.png")
     styles_figure(trials, tolerance, output_dir / "styles.png")
     run = {"config": config, "trained": trained, "total_s": elapsed}
-    write_study_outputs(output_dir, results, results_markdown(results, trials, header), per_trial, run)
+    table = results_markdown(results, trials, header) + "\n".join(held_stick_markdown(results["held_stick"]))
+    write_study_outputs(output_dir, results, table + "\n", per_trial, run)
     return results
