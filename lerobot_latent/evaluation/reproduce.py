@@ -8,7 +8,9 @@ Records every task once, trains each model type with `--seeds` seeds on it (in `
 evaluates accuracy, controllability, consistency, disentanglement and reach, and writes `results.json`
 (`task → model → metric → {mean, std, n}`), `results.md` (measured next to the paper's values), `run.json`
 (settings and timings) and one PNG figure per task; `measured.jsonl` collects every model's measures as
-its job finishes. Seed 0 of every model is kept under `models/`.
+its job finishes. Seed 0 of every model is kept under `models/`. Reach is also trained and measured with
+the paper's style latent (`--reach_style`, on by default: `planar_reach (style latent)` in the results,
+its measures in `measured_reach_style.jsonl`, its checkpoints under `models/planar_reach_style_latent/`).
 """
 
 import dataclasses

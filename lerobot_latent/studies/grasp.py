@@ -10,7 +10,10 @@ goal: the episodes' intended styles are `styles` evenly spaced levels over [-1, 
 
 - `cvae`: one stick axis (left/right), nothing else; the decoder moves the arm *and* the gripper as the
   demonstrations did (the stick's gripper button is not wired to the action: the issue's operator "uses
-  only left/right on the stick").
+  only left/right on the stick"). By default its latent is the paper's *style latent* (`--grasp.latent`,
+  `LATENTS`): the paper's decoder and loss, so z picks how to grasp and the decoder supplies the motion
+  at every z; `velocity` is the project's joystick-ready decoder (z = 0 stops). `held_stick` checks what
+  the decoder does alone with the stick held constant from the start.
 - `end_effector`: a person grasping with the bare gripper: the grip point between the finger pads is the
   controlled point (`tool_offset` 0), one 2-axis stick in two modes, (x, y) then (z, hand pitch: the
   rotation about the world x axis that tilts the hand from a side grasp down to a top grasp), and the
