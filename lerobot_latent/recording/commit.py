@@ -14,14 +14,16 @@ uninterrupted one.
 A kill can only hit the episode in progress. While it is simulated, nothing is open, and the root loads
 as it is; during its save (a small part of the time), the root may hold an unreadable parquet file or a
 `info.json` that counts it. `repair` restores the small metadata files from the commit record and deletes
-every data, metadata or video file (and LeRobot's temporary folders) that no committed episode owns.
+the data, metadata and video files (and LeRobot's temporary frames and videos) that no committed episode
+owns. It deletes only files named as LeRobot names the ones it writes, leaves every other file alone, and
+refuses a root that holds a symbolic link (a repair through it would touch files outside the root).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,10 +32,22 @@ import pandas as pd
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.utils import DEFAULT_TASKS_PATH, INFO_PATH, STATS_PATH, write_tasks
 
+from lerobot_latent.cli import OutputExistsError, UsageError
+
 #: The commit record, next to LeRobot's own metadata (LeRobot ignores it).
 COMMIT_PATH = Path("meta/recording_commit.json")
 #: Folders whose files belong to episodes (the commit record lists the committed ones).
 EPISODE_DIRS = ("data", "meta/episodes", "videos")
+#: The files LeRobot writes for an episode (`DEFAULT_DATA_PATH`, `DEFAULT_EPISODES_PATH`,
+#: `DEFAULT_VIDEO_PATH`, `DEFAULT_IMAGE_PATH`), relative to the root: the only ones a repair deletes.
+RECORDER_FILE = re.compile(
+    r"(data|meta/episodes)/chunk-\d+/file-\d+\.parquet|videos/[^/]+/chunk-\d+/file-\d+\.mp4"
+    r"|images/[^/]+/episode-\d+/frame-\d+\.png"
+)
+#: LeRobot's temporary video folders (`tempfile.mkdtemp(dir=root)`).
+TEMP_DIR = re.compile(r"tmp[a-z0-9_]{8}")
+#: The root's metadata files that a recording writes besides the episodes' (and the dataset card).
+METADATA_FILES = (INFO_PATH, STATS_PATH, DEFAULT_TASKS_PATH, str(COMMIT_PATH), "README.md")
 
 
 @dataclass(frozen=True)
@@ -62,6 +76,40 @@ def episode_files(root: Path) -> list[str]:
         for path in (root / folder).rglob("*")
         if path.is_file()
     )
+
+
+class LinkedRootError(UsageError, ValueError):
+    """A dataset root that holds a symbolic link, which a recording refuses to write or delete through."""
+
+
+def refuse_links(root: Path) -> None:
+    """Raise a `LinkedRootError` naming the first symbolic link in `root` (or `root` itself, if it is one)."""
+    links = [root] if root.is_symlink() else []
+    for folder, dirs, files in os.walk(root) if not links else ():
+        links += [Path(folder) / name for name in sorted(dirs + files) if (Path(folder) / name).is_symlink()]
+        if links:
+            break
+    if links:
+        raise LinkedRootError(
+            f"--dataset.root={root} holds a symbolic link, {links[0]}: a recording never writes or deletes "
+            "through links (they may point outside the root). Replace it by the folder or file it points "
+            "to, or record into a new --dataset.root."
+        )
+
+
+def _remove_emptied(path: Path, stop: Path) -> None:
+    """Remove the empty folders from `path` up to (not including) `stop`."""
+    while path != stop and path.is_dir() and not any(path.iterdir()):
+        path.rmdir()
+        path = path.parent
+
+
+def temporary_frames(root: Path) -> list[str]:
+    """LeRobot's temporary image files (`images/`), relative to `root`."""
+    images = root / "images"
+    if not images.is_dir():
+        return []
+    return sorted(str(path.relative_to(root)) for path in images.rglob("*") if path.is_file())
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -120,8 +168,10 @@ def repair(root: Path) -> Commit:
     """Bring `root` back to its last commit: restore `info.json`, `stats.json` and `tasks.parquet` from the
     commit record, and delete the files of the episode that was being saved. Returns the commit.
 
-    Raises `FileNotFoundError` if the root has no commit record (it was not written by this recorder).
+    Raises `FileNotFoundError` if the root has no commit record (it was not written by this recorder), and
+    `LinkedRootError` if it holds a symbolic link.
     """
+    refuse_links(root)
     record = read_commit(root)
     if record is None:
         raise FileNotFoundError(
@@ -129,16 +179,19 @@ def repair(root: Path) -> Commit:
             "repair it. Record into a new --dataset.root."
         )
     committed = set(record["files"])
-    for name in episode_files(root):
-        if name not in committed:
+    for name in episode_files(root) + temporary_frames(root):
+        if name not in committed and RECORDER_FILE.fullmatch(name):
             (root / name).unlink()
-    for folder in EPISODE_DIRS:  # empty folders of the deleted files
-        for path in sorted((root / folder).rglob("*"), reverse=True) if (root / folder).is_dir() else []:
-            if path.is_dir() and not any(path.iterdir()):
-                path.rmdir()
-    for path in root.iterdir():  # LeRobot's temporary frames and videos of the episode in progress
-        if path.is_dir() and (path.name == "images" or path.name.startswith("tmp")):
-            shutil.rmtree(path)
+            _remove_emptied((root / name).parent, root)
+    features = record["info"]["features"]
+    videos = [re.escape(key) for key, feature in features.items() if feature["dtype"] == "video"]
+    temporary_video = re.compile(rf"({'|'.join(videos)})_(\d+|streaming)\.mp4")
+    for path in root.iterdir():  # LeRobot's temporary videos of the episode in progress
+        if path.is_dir() and TEMP_DIR.fullmatch(path.name):
+            for video in path.iterdir():
+                if videos and video.is_file() and temporary_video.fullmatch(video.name):
+                    video.unlink()
+            _remove_emptied(path, root)
     _write_atomic(root / INFO_PATH, json.dumps(record["info"], indent=4, ensure_ascii=False))
     stats_path = root / STATS_PATH
     if record["stats"] is None:
@@ -150,3 +203,24 @@ def repair(root: Path) -> Commit:
     else:
         (root / DEFAULT_TASKS_PATH).unlink(missing_ok=True)
     return Commit(record["episodes"], record["frames"], record["attempts"], record["recorder"])
+
+
+def remove_recording(root: Path) -> None:
+    """Delete a repaired root that holds no episode: the files its recording wrote, then the root, which
+    must then be empty; anything else in it is refused, naming it, and kept."""
+    refuse_links(root)
+    record = read_commit(root) or {"files": []}
+    for name in [*record["files"], *METADATA_FILES]:
+        path = root / name
+        if path.is_file():
+            path.unlink()
+            _remove_emptied(path.parent, root)
+    others = sorted(str(path.relative_to(root)) for path in root.rglob("*") if not path.is_dir())
+    if others:
+        raise OutputExistsError(
+            f"--dataset.root={root} holds no recorded episode but files the recorder did not write: "
+            f"{others[:5]}. Move them out and rerun, or record into a new --dataset.root."
+        )
+    for folder in sorted(root.rglob("*"), reverse=True):
+        folder.rmdir()
+    root.rmdir()

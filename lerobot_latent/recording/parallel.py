@@ -16,7 +16,7 @@ import torch
 from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_latent.recording.commit import commit, read_commit, repair
+from lerobot_latent.recording.commit import commit, read_commit, refuse_links, remove_recording, repair
 from lerobot_latent.recording.episodes import attempt_seeds, record_shard
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -157,6 +157,9 @@ def resume_shards(root: Path, base_seed: int, num_workers: int, num_episodes: in
     shards still hold its episodes). A `root` that exists is a finished merge (it is renamed into place
     only when complete), so shards left next to it are copies and are deleted.
     """
+    for folder in (merging_dir(root), shards_dir(root)):
+        if folder.exists() or folder.is_symlink():
+            refuse_links(folder)
     if merging_dir(root).exists():
         print(f"Deleting the incomplete merge {merging_dir(root)} (its episodes are in the shards).")
         shutil.rmtree(merging_dir(root))
@@ -183,7 +186,7 @@ def resume_shards(root: Path, base_seed: int, num_workers: int, num_episodes: in
                 "and --num_workers as the first run."
             )
         if state.episodes == 0:
-            shutil.rmtree(shard)
+            remove_recording(shard)
         previous += state.episodes
     return previous
 

@@ -15,7 +15,6 @@ even a hard kill loses at most the episode in progress, and `--resume=true` cont
 
 import dataclasses
 import logging
-import shutil
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ from tqdm import tqdm
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
 from lerobot_latent.cli import OutputExistsError, run_cli
 from lerobot_latent.recording.card import write_card
-from lerobot_latent.recording.commit import repair
+from lerobot_latent.recording.commit import remove_recording, repair
 from lerobot_latent.recording.episodes import (
     GOAL,
     attempt_seeds,
@@ -41,6 +40,7 @@ from lerobot_latent.recording.episodes import (
 )
 from lerobot_latent.recording.hub import push_dataset
 from lerobot_latent.recording.interrupt import stop_on_signals
+from lerobot_latent.recording.lock import root_lock
 from lerobot_latent.recording.parallel import (
     CONTEXT,
     record_parallel,
@@ -122,10 +122,15 @@ def latent_task_names() -> list[str]:
     )
 
 
+def dataset_root(dataset_cfg: DatasetRecordConfig) -> Path:
+    """The dataset folder: `--dataset.root`, else `$HF_LEROBOT_HOME/<repo_id>`."""
+    return Path(dataset_cfg.root) if dataset_cfg.root else HF_LEROBOT_HOME / dataset_cfg.repo_id
+
+
 def resolve_root(dataset_cfg: DatasetRecordConfig, resume: bool) -> Path:
     """The dataset folder; without `resume`, refuses one that already exists (or an interrupted parallel
     recording's shards)."""
-    root = Path(dataset_cfg.root) if dataset_cfg.root else HF_LEROBOT_HOME / dataset_cfg.repo_id
+    root = dataset_root(dataset_cfg)
     if resume:
         return root
     for taken in (root, shards_dir(root)):
@@ -140,7 +145,7 @@ def resolve_root(dataset_cfg: DatasetRecordConfig, resume: bool) -> Path:
 
 def resume_root(root: Path, recorder: dict[str, int]) -> int:
     """Repair an interrupted single-process recording (`commit.repair`) and return its episodes; a root
-    without a saved episode is removed, so that recording starts afresh."""
+    without a saved episode is removed (`commit.remove_recording`), so that recording starts afresh."""
     if not root.exists():
         return 0
     if not root.is_dir():
@@ -152,7 +157,7 @@ def resume_root(root: Path, recorder: dict[str, int]) -> int:
             "same --seed and --num_workers as the first run."
         )
     if state.episodes == 0:
-        shutil.rmtree(root)
+        remove_recording(root)
     return state.episodes
 
 
@@ -188,9 +193,15 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
     parallel recording was interrupted: its saved episodes stay in the shards for `--resume=true`).
 
     Raises `RuntimeError` if the demonstrator fails too often to reach `num_episodes` within
-    `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk.
+    `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk, and
+    `RootLockedError` if another recorder is recording into the same root (`lock.root_lock`).
     """
     env_cfg = validate_config(cfg)
+    with root_lock(dataset_root(cfg.dataset)):
+        return _record_locked(cfg, env_cfg)
+
+
+def _record_locked(cfg: RecordConfig, env_cfg: LatentTaskConfig) -> LeRobotDataset | None:
     root = resolve_root(cfg.dataset, cfg.resume)
     num_episodes = cfg.dataset.num_episodes or env_cfg.num_episodes
     max_attempts = int(np.ceil(cfg.max_attempts_factor * num_episodes))
