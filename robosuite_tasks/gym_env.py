@@ -181,12 +181,17 @@ class AssistiveTaskEnv(gym.Env):
 
     # --- helpers ----------------------------------------------------------------------------------
     def _validated_action(self, action: Any) -> np.ndarray:
-        array = np.asarray(action, dtype=np.float64)
-        if array.shape != self.action_space.shape:
-            raise ValueError(
-                f"Action must have shape {self.action_space.shape} (7 arm joint velocities in rad/s, then "
-                f"the gripper command), got shape {array.shape}."
+        shape, meaning = self.action_space.shape, "7 arm joint velocities in rad/s, then the gripper command"
+        array = None if action is None else np.asarray(action)
+        if array is None or array.dtype.kind not in "fiu":
+            got = "None" if array is None else f"{array.dtype} values"
+            raise TypeError(
+                f"Action must be a real array of shape {shape} ({meaning}), got {got}; the simulation was "
+                "not stepped."
             )
+        if array.shape != shape:
+            raise ValueError(f"Action must have shape {shape} ({meaning}), got shape {array.shape}.")
+        array = array.astype(np.float64)
         if not np.all(np.isfinite(array)):
             raise ValueError(f"Action must be finite, got {array}; the simulation was not stepped.")
         return array

@@ -139,3 +139,18 @@ def test_end_effectors_of_two_arms_batched_and_single():
             tips[:, arm], kinematics.end_effector(joints, env.link_length, env.bases[arm])
         )
     np.testing.assert_allclose(env.end_effectors(q[0]), tips[0])
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [(0.5 + 1j, "complex128"), (None, "got None"), ("0.1", "<U3"), (True, "bool")],
+)
+def test_an_action_that_is_not_real_is_refused_saying_what_is_expected(action, message):
+    env = gym.make("lerobot_latent/PlanarSine-v0").unwrapped
+    env.reset(seed=0)
+    before = env.q.copy()
+    shape = env.action_space.shape
+    bad = None if action is None else np.full(shape, action)
+    with pytest.raises(TypeError, match=rf"action must be a real array of shape \({shape[0]},\).*{message}"):
+        env.step(bad)
+    np.testing.assert_array_equal(env.q, before)

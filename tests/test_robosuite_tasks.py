@@ -89,6 +89,24 @@ def test_bad_action_is_refused_and_leaves_the_simulation_untouched(task, action,
     np.testing.assert_array_equal(env.unwrapped.task_env.sim.get_state().flatten(), before)
 
 
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (np.full(8, 0.5 + 1j), "complex128"),
+        (None, "got None"),
+        (["0.1"] * 8, "<U3"),
+        (np.ones(8, dtype=bool), "bool"),
+    ],
+)
+def test_an_action_that_is_not_real_is_refused_saying_what_is_expected(task, action, message):
+    _, _, env = task
+    env.reset(seed=0)
+    before = env.unwrapped.task_env.sim.get_state().flatten().copy()
+    with pytest.raises(TypeError, match=rf"real array of shape \(8,\).*{message}"):
+        env.step(action)
+    np.testing.assert_array_equal(env.unwrapped.task_env.sim.get_state().flatten(), before)
+
+
 def test_camera_observation_is_uint8_hwc():
     env = RobosuiteFeedConfig(camera_name="agentview", image_size=64, episode_length=2).make_env()
     observation, _ = env.reset(seed=0)

@@ -128,7 +128,11 @@ class PlanarArmEnv(gym.Env):
 
     # --- helpers ----------------------------------------------------------------------------------
     def _validated(self, value: Any, name: str, space: gym.spaces.Box) -> np.ndarray:
-        array = np.asarray(value, dtype=np.float64)
+        array = None if value is None else np.asarray(value)
+        if array is None or array.dtype.kind not in "fiu":
+            got = "None" if array is None else f"{array.dtype} values"
+            raise TypeError(f"{name} must be a real array of shape {space.shape}, got {got}.")
+        array = array.astype(np.float64)
         if array.shape != space.shape:
             raise ValueError(f"{name} must have shape {space.shape}, got {array.shape}.")
         if not np.all(np.isfinite(array)):
