@@ -1,9 +1,11 @@
 """`lerobot-latent-train` on bad input: non-finite data, broken dataset roots, interrupted saves."""
 
 import json
+import logging
 import shutil
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from lerobot.configs.default import DatasetConfig
@@ -148,6 +150,32 @@ def test_broken_dataset_roots_are_explained(small, tmp_path, kind, match):
         assert "lerobot-latent-record" in str(error.value)
 
 
+def test_a_data_file_of_another_dataset_is_refused_naming_the_episode(small, tmp_path):
+    root = tmp_path / "swapped"
+    shutil.copytree(small, root)
+    other = make_dataset(tmp_path / "other", frames=10).root  # 40 rows where the metadata says 32
+    data = root / "data" / "chunk-000" / "file-000.parquet"
+    data.unlink()
+    data.symlink_to(other / "data" / "chunk-000" / "file-000.parquet")
+    result = run(train_args(root, tmp_path / "out", "--steps=5", "--batch_size=8"))
+    assert result.returncode != 0
+    assert "episode 0" in result.stderr and "meta/episodes" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_episode_length_edited_to_zero_is_refused_naming_the_episode(small, tmp_path):
+    root = tmp_path / "edited"
+    shutil.copytree(small, root)
+    (episodes_file,) = (root / "meta" / "episodes").rglob("*.parquet")
+    table = pd.read_parquet(episodes_file)
+    table.loc[table["episode_index"] == 2, "length"] = 0
+    table.to_parquet(episodes_file)
+    result = run(train_args(root, tmp_path / "out", "--steps=5", "--batch_size=8"))
+    assert result.returncode != 0
+    assert "episode 2" in result.stderr and "length 0" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_absurd_batch_size_is_refused_before_allocating(small):
     dataset = LeRobotDataset("local/small", root=small)
     with pytest.raises(ValueError, match="--batch_size 1000000000000 exceeds"):
@@ -197,3 +225,21 @@ def test_policy_path_config_error_names_the_file_and_field(small, tmp_path, cae_
     result = run(train_args(small, tmp_path / "out", f"--policy.path={ckpt}", "--steps=1"))
     assert result.returncode != 0 and "config.json" in result.stderr and "deadband" in result.stderr
     assert "Couldn't instantiate" not in result.stderr
+
+
+def test_a_test_split_too_small_to_mean_anything_is_warned_about(tmp_path, caplog):
+    dataset = make_dataset(tmp_path / "tiny", episodes=20, frames=1)
+    with caplog.at_level(logging.WARNING):
+        result = train_latent_policy(
+            LatentActionConfig(model="ae"), dataset, steps=5, batch_size=8, progress=False
+        )
+    assert result.metrics["n_test"] == 2
+    assert "holds out 2 frames (2 episodes, mean length 1)" in caplog.text
+    assert "--dataset.num_episodes" in caplog.text
+
+
+def test_a_test_split_of_enough_frames_is_not_warned_about(tmp_path, caplog):
+    dataset = make_dataset(tmp_path / "enough", episodes=10, frames=100)
+    with caplog.at_level(logging.WARNING):
+        train_latent_policy(LatentActionConfig(model="ae"), dataset, steps=5, batch_size=8, progress=False)
+    assert "holds out" not in caplog.text

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,17 @@ from lerobot.datasets.compute_stats import get_feature_stats
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from torch import Tensor
 
-from lerobot_latent.cli import InputMissingError
+from lerobot_latent.cli import InputMissingError, UsageError
+
+#: Fewer held-out frames than this make the test MSE too noisy to compare models (a warning says so).
+MIN_TEST_FRAMES = 100
+#: The columns of `meta/episodes` that place each episode in the data files.
+EPISODE_BOUNDS = ["episode_index", "length", "dataset_from_index", "dataset_to_index"]
+DATA_FILE = ["data/chunk_index", "data/file_index"]
+
+
+class MetadataMismatchError(UsageError, ValueError):
+    """A dataset whose metadata (`meta/info.json`, `meta/episodes/`) does not describe its data files."""
 
 
 def load_columns(dataset: LeRobotDataset, keys: list[str]) -> dict[str, Tensor]:
@@ -49,6 +60,14 @@ def split_by_episode(episode_index: np.ndarray, test_fraction: float, seed: int)
     n_test = min(len(episodes) - 1, max(1, round(test_fraction * len(episodes))))
     test_episodes = np.random.default_rng(seed).permutation(episodes)[:n_test]
     is_test = np.isin(episode_index, test_episodes)
+    n_frames = int(is_test.sum())
+    if n_frames < MIN_TEST_FRAMES:
+        logging.getLogger(__name__).warning(
+            f"The test split holds out {n_frames} frames ({n_test} episodes, mean length "
+            f"{n_frames / n_test:.3g}), fewer than {MIN_TEST_FRAMES}: its MSE says little about unseen "
+            "demonstrations. Record more or longer episodes (--dataset.num_episodes), or raise "
+            "--test_fraction."
+        )
     return torch.as_tensor(np.flatnonzero(~is_test)), torch.as_tensor(np.flatnonzero(is_test))
 
 
@@ -64,7 +83,8 @@ def check_dataset_root(repo_id: str, root: str | Path) -> None:
 
     Checks, before LeRobot opens anything (which would fall back to the Hub or fail deep inside
     `datasets`): the folder exists and is a folder, has `meta/info.json` and at least one episode,
-    every parquet file has its footer, and the data's vector widths match the declared shapes.
+    every parquet file has its footer, the data's vector widths match the declared shapes, and the data's
+    rows are the episodes `meta/episodes` lists, each of its length and bounds (`check_episode_bounds`).
     """
     root = Path(root)
     if not root.exists():
@@ -90,6 +110,50 @@ def check_dataset_root(repo_id: str, root: str | Path) -> None:
         )
     for file in sorted(root.glob("*/**/*.parquet")):
         check_parquet_file(file, info_file, info.get("features", {}))
+    check_episode_bounds(root, info)
+
+
+def _mismatch(root: Path, what: str) -> MetadataMismatchError:
+    return MetadataMismatchError(
+        f"--dataset.root '{root}': {what}, so the metadata does not describe the data (a file replaced or "
+        "edited?). Restore the dataset's own files or re-record it."
+    )
+
+
+def check_episode_bounds(root: Path, info: dict) -> None:
+    """The data files hold exactly the episodes of `meta/episodes`, each with its `length` rows at its
+    `dataset_from_index`..`dataset_to_index` in the file it names, and `info.json`'s totals."""
+    files = sorted((root / "meta" / "episodes").glob("*/*.parquet"))
+    if not files:
+        raise _mismatch(root, "meta/episodes/ holds no episode file")
+    try:
+        meta = pa.concat_tables([pq.read_table(f, columns=EPISODE_BOUNDS + DATA_FILE) for f in files])
+    except (pa.ArrowInvalid, KeyError) as error:
+        raise _mismatch(root, f"meta/episodes/ lacks the episode bounds ({error})") from error
+    meta = meta.to_pandas().sort_values("episode_index")
+    rows = {}  # episode -> (count, first index, last index, data file)
+    for file in sorted((root / "data").glob("*/*.parquet")):
+        table = pq.read_table(file, columns=["episode_index", "index"])
+        episode, index = table["episode_index"].to_numpy(), table["index"].to_numpy()
+        for e in np.unique(episode):
+            mine = index[episode == e]
+            rows[int(e)] = (len(mine), int(mine.min()), int(mine.max()), file.relative_to(root).as_posix())
+    data_path = info.get("data_path", "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet")
+    for entry in meta.itertuples(index=False):
+        e, length, start, stop = (int(v) for v in entry[:4])
+        where = data_path.format(chunk_index=int(entry[4]), file_index=int(entry[5]))
+        said = f"episode {e}: meta/episodes says length {length}, rows {start}..{stop - 1} in {where}"
+        if length < 1 or stop - start != length:
+            raise _mismatch(root, f"{said}, which is not an episode")
+        count, first, last, file = rows.pop(e, (0, None, None, where))
+        if (count, first, last, file) != (length, start, stop - 1, where):
+            found = f"{count} rows, {first}..{last} in {file}" if count else "no rows"
+            raise _mismatch(root, f"{said}, but the data holds {found}")
+    if rows:
+        raise _mismatch(root, f"the data holds episodes {sorted(rows)[:10]} that meta/episodes does not list")
+    for name, value in (("total_episodes", len(meta)), ("total_frames", int(meta["length"].sum()))):
+        if info.get(name) != value:
+            raise _mismatch(root, f"meta/info.json says {name} {info.get(name)}, meta/episodes {value}")
 
 
 def check_parquet_file(file: Path, info_file: Path, features: dict) -> None:
