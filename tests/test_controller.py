@@ -89,6 +89,17 @@ def test_wrong_sizes_raise(controller, z, q, match):
         controller.step(z, q)
 
 
+@pytest.mark.parametrize("name", ["z", "q"])
+def test_a_tensor_that_requires_grad_is_refused_naming_the_fix(controller, name):
+    inputs = {"z": torch.zeros(1), "q": torch.as_tensor(Q)}
+    inputs[name] = inputs[name].clone().requires_grad_()
+    with pytest.raises(TypeError, match=rf"{name} is a torch tensor that requires grad.*{name}\.detach\(\)"):
+        controller.step(inputs["z"], inputs["q"])
+    np.testing.assert_array_equal(
+        controller.step(inputs["z"].detach(), inputs["q"].detach()), controller.step(np.zeros(1), Q)
+    )
+
+
 def test_axis_transform_flips_the_joystick(checkpoint, controller):
     flipped = LatentController.from_checkpoint(checkpoint, axis_transform=-np.eye(1))
     np.testing.assert_allclose(flipped.step(np.array([0.6]), Q), controller.step(np.array([-0.6]), Q))

@@ -234,6 +234,25 @@ def test_bad_select_action_inputs_are_explained(batch, match):
         policy.select_action(batch)
 
 
+@pytest.mark.parametrize(
+    "batch,match",
+    [
+        ({STATE: torch.zeros(1, 5), LATENT: None}, "'observation.latent' must hold real numbers, got None"),
+        ({STATE: torch.zeros(1, 5), LATENT: "0.5"}, "'observation.latent' must hold real numbers, got <U3"),
+        ({STATE: None, LATENT: torch.zeros(1, 1)}, "'observation.state' must hold real numbers, got None"),
+        (
+            {STATE: torch.zeros(1, 5), LATENT: [[1j]]},
+            "'observation.latent' must hold real numbers, got complex",
+        ),
+    ],
+)
+def test_bad_inputs_on_the_lerobot_path_are_explained(batch, match):
+    config = make_config("cae")
+    pre, _ = make_pre_post_processors(config, dataset_stats=make_stats())
+    with pytest.raises(ValueError, match=match):
+        pre(batch)
+
+
 def test_missing_state_names_it():
     policy = LatentActionPolicy(make_config("cae")).eval()
     with pytest.raises(KeyError, match="needs 'observation.state'"):

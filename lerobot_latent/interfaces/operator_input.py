@@ -54,13 +54,41 @@ def operator_observation(latent: np.ndarray, buttons: np.ndarray) -> dict[str, A
     }
 
 
+#: Vector observations an interface policy reads besides the operator's input.
+REAL_KEYS = ("observation.state", "observation.environment_state")
+
+
+def check_real(value: Any, key: str) -> None:
+    """Raise a `ValueError` naming `key` unless `value` is a tensor or array-like of real numbers."""
+    if isinstance(value, torch.Tensor):
+        real, got = not (value.is_complex() or value.dtype == torch.bool), f"a {value.dtype} tensor"
+    elif value is None:
+        real, got = False, "None"
+    else:
+        try:
+            array = np.asarray(value)
+            real, got = array.dtype.kind in "fiu", f"{array.dtype} values"
+        except (TypeError, ValueError):  # ragged nested lists
+            real, got = False, f"a ragged {type(value).__name__}"
+    if not real:
+        raise ValueError(
+            f"'{key}' must hold real numbers, got {got}: give it as a float tensor or array of shape "
+            "(batch, width)."
+        )
+
+
 @dataclass
 @ProcessorStepRegistry.register(name="operator_input")
 class OperatorInputStep(ObservationProcessorStep):
     """Moves the operator's input from `observation.robot_state` onto `observation.latent` and
-    `observation.buttons` (LeRobot 0.4.4's path); observations that already carry them are unchanged."""
+    `observation.buttons` (LeRobot 0.4.4's path); observations that already carry them are unchanged.
+    Refuses, naming the key, a latent, buttons or state that is not real numbers (which LeRobot's next
+    steps would fail on with a bare torch error)."""
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        for key in (OBS_LATENT, OBS_BUTTONS, *REAL_KEYS):
+            if key in observation:
+                check_real(observation[key], key)
         carrier = observation.get(OBS_CARRIER)
         if not isinstance(carrier, dict):
             return observation

@@ -293,6 +293,11 @@ def _numeric_array(value, name: str) -> np.ndarray:
             f"{expected}, got a masked array, whose masked entries have no value. "
             f"Pass {name}.filled(np.nan) to get a zero command for missing input."
         )
+    if getattr(value, "requires_grad", False):
+        raise TypeError(
+            f"{name} is a torch tensor that requires grad, which NumPy cannot read; pass {name}.detach() "
+            "(a command needs no gradient)."
+        )
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
