@@ -10,6 +10,7 @@ exists, an input that is missing). Other errors keep their traceback.
 
 from __future__ import annotations
 
+import errno
 import shutil
 import sys
 from collections.abc import Callable
@@ -32,6 +33,22 @@ class OutputExistsError(UsageError, FileExistsError):
 
 class InputMissingError(UsageError, FileNotFoundError):
     """An input (dataset, checkpoint, run folder) that is not where a flag says."""
+
+
+class DiskFullError(UsageError, OSError):
+    """The disk filled up while a command wrote its output (the message says what was kept)."""
+
+
+def is_disk_full(error: BaseException | None) -> bool:
+    """Whether `error`, or an error that caused it, is "no space left on device": an `OSError` ENOSPC, or
+    a message carrying it (safetensors' `SafetensorError`, a worker's traceback)."""
+    while error is not None:
+        if isinstance(error, OSError) and error.errno == errno.ENOSPC:
+            return True
+        if "No space left on device" in str(error) or "StorageFull" in str(error):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
 
 
 def config_error(error: ParsingError) -> Exception | None:

@@ -1,5 +1,6 @@
 """Recording never touches what it did not write: symlinks in a root, foreign files, two recorders at once."""
 
+import errno
 import signal
 import subprocess
 import sys
@@ -8,6 +9,8 @@ from unittest import mock
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_latent.recording import episodes
+from lerobot_latent.recording import record as record_module
 from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.lock import lock_path
 from lerobot_latent.recording.record import record_dataset
@@ -120,3 +123,26 @@ def test_a_second_recorder_into_the_same_root_is_refused_naming_the_first(tmp_pa
     assert first.returncode == 0
     assert LeRobotDataset("local/crash", root=root).num_episodes >= 1
     assert not lock_path(root).exists()
+
+
+def test_a_full_disk_during_recording_is_one_line_and_the_root_resumes(tmp_path, capsys):
+    root = tmp_path / "R"
+    real_save, saves = episodes.save_episode, []
+
+    def fills_up(dataset):
+        saves.append(dataset)
+        if len(saves) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_save(dataset)
+
+    argv = ["lerobot-latent-record", "--env.type=planar_sine", "--dataset.repo_id=local/crash",
+            f"--dataset.root={root}", "--dataset.num_episodes=4"]  # fmt: skip
+    disk_full = mock.patch.object(episodes, "save_episode", fills_up)
+    with mock.patch.object(sys, "argv", argv), disk_full, pytest.raises(SystemExit) as stop:
+        record_module.main()
+    assert stop.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "No space left on device" in last and "--resume=true" in last and str(root) in last
+    assert LeRobotDataset("local/crash", root=root).num_episodes == 2
+    record_dataset(sine_config(root, 4, resume=True))
+    assert LeRobotDataset("local/crash", root=root).num_episodes == 4

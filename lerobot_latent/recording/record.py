@@ -28,7 +28,7 @@ from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.cli import OutputExistsError, run_cli
+from lerobot_latent.cli import DiskFullError, OutputExistsError, is_disk_full, run_cli
 from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import remove_recording, repair
 from lerobot_latent.recording.episodes import (
@@ -193,12 +193,22 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
     parallel recording was interrupted: its saved episodes stay in the shards for `--resume=true`).
 
     Raises `RuntimeError` if the demonstrator fails too often to reach `num_episodes` within
-    `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk, and
-    `RootLockedError` if another recorder is recording into the same root (`lock.root_lock`).
+    `max_attempts_factor × num_episodes` attempts (the episodes recorded until then stay on disk);
+    `DiskFullError` if the disk fills up (the saved episodes stay committed); `RootLockedError` if
+    another recorder is recording into the same root (`lock.root_lock`).
     """
     env_cfg = validate_config(cfg)
-    with root_lock(dataset_root(cfg.dataset)):
-        return _record_locked(cfg, env_cfg)
+    root = dataset_root(cfg.dataset)
+    with root_lock(root):
+        try:
+            return _record_locked(cfg, env_cfg)
+        except Exception as error:
+            if not is_disk_full(error):
+                raise
+            raise DiskFullError(
+                f"No space left on device while recording into {root}: every episode saved before is "
+                "committed and kept. Free some space, then rerun the same command with --resume=true."
+            ) from error
 
 
 def _record_locked(cfg: RecordConfig, env_cfg: LatentTaskConfig) -> LeRobotDataset | None:
