@@ -3,6 +3,7 @@
 import json
 import logging
 import shutil
+from unittest import mock
 
 import numpy as np
 import pandas as pd
@@ -10,6 +11,7 @@ import pytest
 import torch
 from lerobot.configs.default import DatasetConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from safetensors import SafetensorError
 
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.training import train as train_cli
@@ -243,3 +245,17 @@ def test_a_test_split_of_enough_frames_is_not_warned_about(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         train_latent_policy(LatentActionConfig(model="ae"), dataset, steps=5, batch_size=8, progress=False)
     assert "holds out" not in caplog.text
+
+
+def test_a_full_disk_while_saving_is_one_line_and_leaves_nothing(small, tmp_path):
+    full = SafetensorError(
+        "Error while serializing: IoError(Os { code: 28, kind: StorageFull, "
+        'message: "No space left on device" })'
+    )
+    with mock.patch("lerobot.policies.pretrained.save_model_as_safetensor", side_effect=full):
+        result = run(train_args(small, tmp_path / "out", "--steps=5", "--batch_size=8"))
+    assert result.returncode == 2
+    line = result.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in result.stderr
+    assert "No space left on device" in line and "--output_dir" in line
+    assert not (tmp_path / "out").exists()

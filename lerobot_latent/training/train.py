@@ -35,7 +35,7 @@ from lerobot_latent.checkpoints.validation import (
     root_cause,
     validate_checkpoint,
 )
-from lerobot_latent.cli import OutputExistsError, run_cli
+from lerobot_latent.cli import DiskFullError, OutputExistsError, is_disk_full, run_cli
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.training.data import check_dataset_root
 from lerobot_latent.training.trainer import TrainResult, train_latent_policy
@@ -163,21 +163,31 @@ def check_finite_result(result: TrainResult) -> None:
 def save_run(result: TrainResult, output_dir: Path, cfg: FastTrainConfig) -> Path:
     """Write `pretrained_model/` and `train_metrics.json`; nothing half-written survives a crash.
 
-    A model whose loss or weights are not finite is refused before anything is written.
+    A model whose loss or weights are not finite is refused before anything is written; a full disk
+    removes what was written and raises `DiskFullError`.
     """
     check_finite_result(result)
     output_dir.mkdir(parents=True, exist_ok=False)
-    staging = output_dir / f".{PRETRAINED_MODEL_DIR}.tmp"
-    result.policy.save_pretrained(staging)
-    result.preprocessor.save_pretrained(staging)
-    result.postprocessor.save_pretrained(staging)
-    with open(staging / "fast_train_config.json", "w") as f, draccus.config_type("json"):
-        draccus.dump(cfg, f, indent=4)
-    final = output_dir / PRETRAINED_MODEL_DIR
-    os.replace(staging, final)
-    metrics_tmp = output_dir / f".{METRICS_FILE}.tmp"
-    metrics_tmp.write_text(json.dumps(result.metrics, indent=2))
-    os.replace(metrics_tmp, output_dir / METRICS_FILE)
+    try:
+        staging = output_dir / f".{PRETRAINED_MODEL_DIR}.tmp"
+        result.policy.save_pretrained(staging)
+        result.preprocessor.save_pretrained(staging)
+        result.postprocessor.save_pretrained(staging)
+        with open(staging / "fast_train_config.json", "w") as f, draccus.config_type("json"):
+            draccus.dump(cfg, f, indent=4)
+        final = output_dir / PRETRAINED_MODEL_DIR
+        os.replace(staging, final)
+        metrics_tmp = output_dir / f".{METRICS_FILE}.tmp"
+        metrics_tmp.write_text(json.dumps(result.metrics, indent=2))
+        os.replace(metrics_tmp, output_dir / METRICS_FILE)
+    except Exception as error:
+        if not is_disk_full(error):
+            raise
+        shutil.rmtree(output_dir)  # created above: everything in it is this save's
+        raise DiskFullError(
+            f"No space left on device while saving the checkpoint into --output_dir '{output_dir}'; nothing "
+            "was kept. Free some space (or choose an --output_dir on another disk) and train again."
+        ) from error
     return final
 
 
