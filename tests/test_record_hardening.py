@@ -1,6 +1,7 @@
 """Recording never touches what it did not write: symlinks in a root, foreign files, two recorders at once."""
 
 import errno
+import json
 import signal
 import subprocess
 import sys
@@ -146,3 +147,11 @@ def test_a_full_disk_during_recording_is_one_line_and_the_root_resumes(tmp_path,
     assert LeRobotDataset("local/crash", root=root).num_episodes == 2
     record_dataset(sine_config(root, 4, resume=True))
     assert LeRobotDataset("local/crash", root=root).num_episodes == 4
+
+
+def test_a_resumed_recording_has_the_statistics_of_an_uninterrupted_one(tmp_path):
+    record_sine(tmp_path / "whole", num_episodes=4)
+    record_sine(tmp_path / "resumed", num_episodes=1)  # what an interruption after one episode leaves
+    record_dataset(sine_config(tmp_path / "resumed", 4, resume=True))
+    whole, resumed = ((tmp_path / name / "meta" / "stats.json").read_text() for name in ("whole", "resumed"))
+    assert json.loads(resumed) == json.loads(whole)

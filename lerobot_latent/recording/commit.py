@@ -30,7 +30,7 @@ from typing import Any
 
 import pandas as pd
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-from lerobot.datasets.utils import DEFAULT_TASKS_PATH, INFO_PATH, STATS_PATH, write_tasks
+from lerobot.datasets.utils import DEFAULT_TASKS_PATH, INFO_PATH, STATS_PATH, load_stats, write_tasks
 
 from lerobot_latent.cli import OutputExistsError, UsageError
 
@@ -144,6 +144,11 @@ def commit(dataset: LeRobotDataset, attempts: int, recorder: dict[str, int]) -> 
     _start_new_files(dataset)
     root = dataset.root
     stats_path = root / STATS_PATH
+    # Go on from the statistics as a resumed recording reads them (`stats.json`, in float64): LeRobot
+    # aggregates the next episodes onto the ones in memory, which may be float32, and the dataset's
+    # statistics would then depend on whether the recording was interrupted (by about 1e-9).
+    if stats_path.exists():
+        dataset.meta.stats = load_stats(root)
     tasks = [] if dataset.meta.tasks is None else list(dataset.meta.tasks.sort_values("task_index").index)
     record = {
         "episodes": dataset.meta.total_episodes,
