@@ -63,6 +63,10 @@ __all__ = [
 VIDEO_CAMERA = "agentview"
 
 
+class RecordingStopped(RuntimeError):
+    """A recording stopped (Ctrl-C or SIGTERM) before its first episode was saved."""
+
+
 @dataclass
 class DatasetRecordConfig:
     """Where and how much to record.
@@ -277,7 +281,7 @@ def _record_locked(cfg: RecordConfig, env_cfg: LatentTaskConfig) -> LeRobotDatas
             f"The {saved} episodes are saved in {root}. Check the task parameters."
         )
     if saved == 0:
-        raise RuntimeError(f"Stopped before the first episode was saved; {root} holds no episodes.")
+        raise RecordingStopped(f"Stopped before the first episode was saved; {root} holds no episodes.")
     dataset = LeRobotDataset(cfg.dataset.repo_id, root=root, video_backend="pyav")
     write_card(dataset.meta, env_cfg.type)
     return dataset

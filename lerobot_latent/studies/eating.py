@@ -21,11 +21,8 @@ from lerobot_latent.interfaces.make_interface import make_interface
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
-from lerobot_latent.studies.demonstrations import (
-    record_demonstrations,
-    save_checkpoint,
-)
-from lerobot_latent.studies.rollouts import Trial, run_condition
+from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint, saved_training
+from lerobot_latent.studies.rollouts import Trial, read_trials, run_condition, write_trials
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
 from lerobot_latent.training.alignment import ALIGNMENT_TASKS, align
 from lerobot_latent.training.data import load_columns
@@ -92,27 +89,36 @@ def condition_operator(operator: OperatorConfig, checkpoint: Path) -> OperatorCo
 
 def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
     """Record Feed, train the cVAE, align it with the stick; return its checkpoint and what was trained
-    (metrics, alignment and the dataset's root)."""
+    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
+    path = output_dir / "models" / "cvae"
     dataset = record_demonstrations(
         output_dir, "robosuite_feed", RobosuiteFeedConfig(), settings.demonstrations, seed, settings.workers
     )
+    trained = saved_training(path)
+    if trained is not None:
+        return path, trained
     config = LatentActionConfig(model="cvae", latent_dim=settings.latent_dim)
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
+    env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
     states = load_columns(dataset, [OBS_STATE])[OBS_STATE]
     picks = np.linspace(0, len(states) - 1, min(500, len(states))).round().astype(int)
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_feed"], 1 / 20)
     env.close()
-    path = output_dir / "models" / "cvae"
-    save_checkpoint(result, path)
-    return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
+    trained = {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
+    save_checkpoint(result, path, trained)
+    return path, trained
 
 
 def run_eating(
     output_dir: Path, settings: EatingSettings, operator: OperatorConfig, seed: int = 0
 ) -> tuple[dict[str, list[Trial]], dict]:
-    """Every condition of the study; returns the recorded trials per condition and what was trained."""
+    """Every condition of the study; returns the recorded trials per condition and what was trained.
+
+    Each finished condition's trials are kept in `conditions/<name>.json`; a condition found there is not
+    run again.
+    """
     cvae_path, trained = train_aligned_cvae(output_dir, settings, seed)
     checkpoints = {"cvae": (cvae_path, 1)}
     for level in ASSIST_LEVELS:
@@ -126,7 +132,12 @@ def run_eating(
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
         )
+        saved = output_dir / "conditions" / f"{condition}.json"
+        if saved.is_file():  # finished by an earlier run (`--resume=true`)
+            trials[condition] = read_trials(saved)
+            continue
         trials[condition] = run_condition(
             env_cfg, path, settings.participants, settings.familiarization, settings.trials, start_seed=seed
         )
+        write_trials(trials[condition], saved)
     return trials, trained

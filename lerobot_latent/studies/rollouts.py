@@ -13,6 +13,8 @@ over from task to task (the vector env is synchronous: the operators live in thi
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,6 +58,40 @@ def trial_json(trial: Trial) -> dict:
     """One trial for a study's `trials.json`: its measures and path (the robot states are left out)."""
     fields = {f.name: getattr(trial, f.name) for f in dataclasses.fields(trial) if f.name != "robot_states"}
     return fields | {"path": trial.path.tolist()}
+
+
+#: The array fields of a `Trial`.
+TRIAL_ARRAYS = ("path", "robot_states")
+
+
+def write_trials(trials: list[Trial], path: Path) -> None:
+    """Keep a finished condition's trials in `path` (JSON, exact: floats round-trip, arrays with their
+    dtype and shape), written atomically."""
+    rows = [
+        {f.name: getattr(trial, f.name) for f in dataclasses.fields(trial) if f.name not in TRIAL_ARRAYS}
+        | {name: _array_json(getattr(trial, name)) for name in TRIAL_ARRAYS}
+        for trial in trials
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = path.with_name(f".{path.name}.tmp")
+    staging.write_text(json.dumps(rows))
+    os.replace(staging, path)
+
+
+def read_trials(path: Path) -> list[Trial]:
+    """The trials `write_trials` kept in `path`."""
+    return [
+        Trial(**row | {"goal": tuple(row["goal"])} | {name: _array_of(row[name]) for name in TRIAL_ARRAYS})
+        for row in json.loads(path.read_text())
+    ]
+
+
+def _array_json(array: np.ndarray) -> dict:
+    return {"dtype": str(array.dtype), "shape": list(array.shape), "values": array.reshape(-1).tolist()}
+
+
+def _array_of(entry: dict) -> np.ndarray:
+    return np.asarray(entry["values"], dtype=entry["dtype"]).reshape(entry["shape"])
 
 
 def measure(record: EpisodeRecord, dt: float) -> Trial:

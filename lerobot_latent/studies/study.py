@@ -14,8 +14,12 @@ through LeRobot's own rollout (`eval_policy_all`). Writes `results.json` (condit
 
 import dataclasses
 import logging
+import signal
+import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
 
 import datasets
 import torch
@@ -26,7 +30,7 @@ from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.operators.base import OperatorConfig
 from lerobot_latent.operators.env import default_operator_config
 from lerobot_latent.studies.cooking import CookingSettings, write_cooking
-from lerobot_latent.studies.demonstrations import demonstration_coverage
+from lerobot_latent.studies.demonstrations import StudyInterrupted, demonstration_coverage
 from lerobot_latent.studies.eating import PAPER, EatingSettings, run_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.grasp import GraspSettings, run_grasp_study
@@ -58,6 +62,11 @@ class StudyConfig:
         quick: A CI-sized run (fewer participants, trials, demonstrations and training steps).
         seed: Seed of the demonstrations, the training and the first participant.
         overwrite: Delete an existing `output_dir` first.
+        resume: Continue an interrupted study (Ctrl-C, SIGTERM, a crash) in its `output_dir`, with the same
+            flags as the first run: its recorded demonstrations are reused (an interrupted recording is
+            continued with the seeds an uninterrupted one would draw), and in the eating study also its
+            trained cVAE and finished conditions (`conditions/<name>.json`). The results equal an
+            uninterrupted run's.
     """
 
     study: str = "eating"
@@ -69,8 +78,11 @@ class StudyConfig:
     quick: bool = False
     seed: int = 0
     overwrite: bool = False
+    resume: bool = False
 
     def __post_init__(self) -> None:
+        if self.resume and self.overwrite:
+            raise ValueError("--resume=true continues output_dir and --overwrite=true deletes it: pass one.")
         if self.study not in STUDIES:
             raise ValueError(f"--study must be one of {list(STUDIES)}, got {self.study!r}.")
         if self.operator.type == "none":
@@ -134,7 +146,11 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
 
 def run_study(cfg: StudyConfig) -> dict:
     """Run the study and write its outputs; return the results."""
-    output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite)
+    if cfg.resume:
+        output_dir = Path(cfg.output_dir)
+        output_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite, " or --resume=true to continue it")
     if cfg.study == "cooking":
         return write_cooking(output_dir, cfg.cooking, cfg.operator, cfg.seed, cfg.quick)
     if cfg.study == "grasp":
@@ -163,11 +179,25 @@ def study_cli(cfg: StudyConfig) -> dict:
     return run_study(cfg)
 
 
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     datasets.disable_progress_bars()
     torch.set_num_threads(1)
-    run_cli(study_cli)
+    signal.signal(signal.SIGTERM, _interrupt)  # stops like Ctrl-C (the recorder handles both itself)
+    try:
+        run_cli(study_cli)
+    except (KeyboardInterrupt, StudyInterrupted) as stop:
+        during = f" while {stop}" if isinstance(stop, StudyInterrupted) else ""
+        print(
+            f"\n{Path(sys.argv[0]).name}: interrupted{during}; what finished is kept. Rerun the same command "
+            "with --resume=true to continue.",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":
