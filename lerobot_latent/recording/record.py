@@ -15,7 +15,6 @@ even a hard kill loses at most the episode in progress, and `--resume=true` cont
 
 import dataclasses
 import logging
-import shutil
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,9 +28,9 @@ from lerobot.utils.constants import HF_LEROBOT_HOME
 from tqdm import tqdm
 
 import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
-from lerobot_latent.foundations.cli import OutputExistsError, run_cli
+from lerobot_latent.foundations.cli import DiskFullError, OutputExistsError, is_disk_full, run_cli
 from lerobot_latent.recording.card import write_card
-from lerobot_latent.recording.commit import repair
+from lerobot_latent.recording.commit import remove_recording, repair
 from lerobot_latent.recording.episodes import (
     GOAL,
     attempt_seeds,
@@ -41,6 +40,7 @@ from lerobot_latent.recording.episodes import (
 )
 from lerobot_latent.recording.hub import push_dataset
 from lerobot_latent.recording.interrupt import stop_on_signals
+from lerobot_latent.recording.lock import root_lock
 from lerobot_latent.recording.parallel import (
     CONTEXT,
     record_parallel,
@@ -61,6 +61,10 @@ __all__ = [
 
 #: Camera recorded by `--dataset.video=true`.
 VIDEO_CAMERA = "agentview"
+
+
+class RecordingStopped(RuntimeError):
+    """A recording stopped (Ctrl-C or SIGTERM) before its first episode was saved."""
 
 
 @dataclass
@@ -122,10 +126,15 @@ def latent_task_names() -> list[str]:
     )
 
 
+def dataset_root(dataset_cfg: DatasetRecordConfig) -> Path:
+    """The dataset folder: `--dataset.root`, else `$HF_LEROBOT_HOME/<repo_id>`."""
+    return Path(dataset_cfg.root) if dataset_cfg.root else HF_LEROBOT_HOME / dataset_cfg.repo_id
+
+
 def resolve_root(dataset_cfg: DatasetRecordConfig, resume: bool) -> Path:
     """The dataset folder; without `resume`, refuses one that already exists (or an interrupted parallel
     recording's shards)."""
-    root = Path(dataset_cfg.root) if dataset_cfg.root else HF_LEROBOT_HOME / dataset_cfg.repo_id
+    root = dataset_root(dataset_cfg)
     if resume:
         return root
     for taken in (root, shards_dir(root)):
@@ -140,7 +149,7 @@ def resolve_root(dataset_cfg: DatasetRecordConfig, resume: bool) -> Path:
 
 def resume_root(root: Path, recorder: dict[str, int]) -> int:
     """Repair an interrupted single-process recording (`commit.repair`) and return its episodes; a root
-    without a saved episode is removed, so that recording starts afresh."""
+    without a saved episode is removed (`commit.remove_recording`), so that recording starts afresh."""
     if not root.exists():
         return 0
     if not root.is_dir():
@@ -152,7 +161,7 @@ def resume_root(root: Path, recorder: dict[str, int]) -> int:
             "same --seed and --num_workers as the first run."
         )
     if state.episodes == 0:
-        shutil.rmtree(root)
+        remove_recording(root)
     return state.episodes
 
 
@@ -188,9 +197,25 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
     parallel recording was interrupted: its saved episodes stay in the shards for `--resume=true`).
 
     Raises `RuntimeError` if the demonstrator fails too often to reach `num_episodes` within
-    `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk.
+    `max_attempts_factor × num_episodes` attempts (the episodes recorded until then stay on disk);
+    `DiskFullError` if the disk fills up (the saved episodes stay committed); `RootLockedError` if
+    another recorder is recording into the same root (`lock.root_lock`).
     """
     env_cfg = validate_config(cfg)
+    root = dataset_root(cfg.dataset)
+    with root_lock(root):
+        try:
+            return _record_locked(cfg, env_cfg)
+        except Exception as error:
+            if not is_disk_full(error):
+                raise
+            raise DiskFullError(
+                f"No space left on device while recording into {root}: every episode saved before is "
+                "committed and kept. Free some space, then rerun the same command with --resume=true."
+            ) from error
+
+
+def _record_locked(cfg: RecordConfig, env_cfg: LatentTaskConfig) -> LeRobotDataset | None:
     root = resolve_root(cfg.dataset, cfg.resume)
     num_episodes = cfg.dataset.num_episodes or env_cfg.num_episodes
     max_attempts = int(np.ceil(cfg.max_attempts_factor * num_episodes))
@@ -256,7 +281,7 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
             f"The {saved} episodes are saved in {root}. Check the task parameters."
         )
     if saved == 0:
-        raise RuntimeError(f"Stopped before the first episode was saved; {root} holds no episodes.")
+        raise RecordingStopped(f"Stopped before the first episode was saved; {root} holds no episodes.")
     dataset = LeRobotDataset(cfg.dataset.repo_id, root=root, video_backend="pyav")
     write_card(dataset.meta, env_cfg.type)
     return dataset

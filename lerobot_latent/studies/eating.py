@@ -21,11 +21,8 @@ from lerobot_latent.foundations.operator_contract import OperatorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.runtime.decoder import LatentDecoder
-from lerobot_latent.studies.demonstrations import (
-    record_demonstrations,
-    save_checkpoint,
-)
-from lerobot_latent.studies.rollouts import Trial, run_condition
+from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint, saved_training
+from lerobot_latent.studies.rollouts import Trial, read_trials, run_condition, write_trials
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
@@ -92,21 +89,26 @@ def condition_operator(operator: OperatorConfig, checkpoint: Path) -> OperatorCo
 
 def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
     """Record Feed, train the cVAE, align it with the stick; return its checkpoint and what was trained
-    (metrics, alignment and the dataset's root)."""
+    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
+    path = output_dir / "models" / "cvae"
     dataset = record_demonstrations(
         output_dir, "robosuite_feed", RobosuiteFeedConfig(), settings.demonstrations, seed, settings.workers
     )
+    trained = saved_training(path)
+    if trained is not None:
+        return path, trained
     config = LatentActionConfig(model="cvae", latent_dim=settings.latent_dim)
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
+    env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
     states = load_columns(dataset, [OBS_STATE])[OBS_STATE]
     picks = np.linspace(0, len(states) - 1, min(500, len(states))).round().astype(int)
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_feed"], 1 / 20)
     env.close()
-    path = output_dir / "models" / "cvae"
-    save_checkpoint(result, path)
-    return path, {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
+    trained = {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
+    save_checkpoint(result, path, trained)
+    return path, trained
 
 
 def prepare_eating(
@@ -129,15 +131,26 @@ def eating_conditions(
     settings: EatingSettings,
     operator: OperatorConfig,
     seed: int = 0,
+    output_dir: Path | None = None,
 ) -> dict[str, list[Trial]]:
-    """Every condition with the same participants; returns the recorded trials per condition."""
+    """Every condition with the same participants; returns the recorded trials per condition.
+
+    With `output_dir`, each finished condition's trials are kept in `output_dir/conditions/<name>.json`,
+    and a condition found there is not run again (`--resume=true`).
+    """
     trials = {}
     for condition in tqdm(CONDITIONS, desc="eating study", unit="condition"):
         path, num_modes = checkpoints[condition]
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
         )
+        saved = None if output_dir is None else output_dir / "conditions" / f"{condition}.json"
+        if saved is not None and saved.is_file():  # finished by an earlier run (`--resume=true`)
+            trials[condition] = read_trials(saved)
+            continue
         trials[condition] = run_condition(
             env_cfg, path, settings.participants, settings.familiarization, settings.trials, start_seed=seed
         )
+        if saved is not None:
+            write_trials(trials[condition], saved)
     return trials

@@ -23,9 +23,12 @@ import dataclasses
 import json
 import logging
 import math
+import signal
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
 
 import datasets
 import torch
@@ -35,7 +38,7 @@ from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.foundations.cli import fresh_output_dir, run_cli
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
 from lerobot_latent.studies.cooking import CookingSettings, phase_rates, prepare_cooking, write_cooking
-from lerobot_latent.studies.demonstrations import demonstration_coverage
+from lerobot_latent.studies.demonstrations import StudyInterrupted, demonstration_coverage
 from lerobot_latent.studies.eating import PAPER, EatingSettings, eating_conditions, prepare_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.grasp import GraspSettings, prepare_grasp, run_grasp_study
@@ -77,6 +80,11 @@ class StudyConfig:
         quick: A CI-sized run (fewer participants, trials, demonstrations and training steps).
         seed: Seed of the demonstrations, the training and the first participant.
         overwrite: Delete an existing `output_dir` first.
+        resume: Continue an interrupted study (Ctrl-C, SIGTERM, a crash) in its `output_dir`, with the same
+            flags as the first run: its recorded demonstrations are reused (an interrupted recording is
+            continued with the seeds an uninterrupted one would draw), and in the eating study also its
+            trained cVAE and finished conditions (`conditions/<name>.json`). The results equal an
+            uninterrupted run's.
     """
 
     study: str = "eating"
@@ -89,8 +97,11 @@ class StudyConfig:
     quick: bool = False
     seed: int = 0
     overwrite: bool = False
+    resume: bool = False
 
     def __post_init__(self) -> None:
+        if self.resume and self.overwrite:
+            raise ValueError("--resume=true continues output_dir and --overwrite=true deletes it: pass one.")
         if self.study not in STUDIES:
             raise ValueError(f"--study must be one of {list(STUDIES)}, got {self.study!r}.")
         if self.operator.type == "none":
@@ -175,7 +186,7 @@ def write_eating(
     """Run every eating condition with the checkpoints of `prepare_eating` and write the outputs."""
     start = time.perf_counter()
     checkpoints, trained = prepared
-    trials = eating_conditions(checkpoints, cfg.eating, operator, cfg.seed)
+    trials = eating_conditions(checkpoints, cfg.eating, operator, cfg.seed, output_dir)
     results = results_of(trials, demonstration_coverage(trained["dataset_root"]))
     elapsed = prepare_s + time.perf_counter() - start
     header = (
@@ -246,7 +257,11 @@ def sweep_markdown(sweep: dict[str, dict], cfg: StudyConfig) -> str:
 
 def run_study(cfg: StudyConfig) -> dict:
     """Run the study and write its outputs; return the results (of a sweep: β → results)."""
-    output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite)
+    if cfg.resume:
+        output_dir = Path(cfg.output_dir)
+        output_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        output_dir = fresh_output_dir(cfg.output_dir, cfg.overwrite, " or --resume=true to continue it")
     start = time.perf_counter()
     prepared = _prepare(cfg, output_dir)
     prepare_s = time.perf_counter() - start
@@ -255,7 +270,7 @@ def run_study(cfg: StudyConfig) -> dict:
     results, sweep = {}, {}
     for beta in cfg.betas:
         folder = output_dir / beta_folder(beta)
-        folder.mkdir()
+        folder.mkdir(exist_ok=cfg.resume)
         operator = dataclasses.replace(cfg.operator, fixed_beta=float(beta))
         results[f"{beta:g}"] = _conditions(cfg, folder, operator, prepared, prepare_s)
         rates = results[f"{beta:g}"]["rates"]
@@ -272,11 +287,25 @@ def study_cli(cfg: StudyConfig) -> dict:
     return run_study(cfg)
 
 
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     datasets.disable_progress_bars()
     torch.set_num_threads(1)
-    run_cli(study_cli)
+    signal.signal(signal.SIGTERM, _interrupt)  # stops like Ctrl-C (the recorder handles both itself)
+    try:
+        run_cli(study_cli)
+    except (KeyboardInterrupt, StudyInterrupted) as stop:
+        during = f" while {stop}" if isinstance(stop, StudyInterrupted) else ""
+        print(
+            f"\n{Path(sys.argv[0]).name}: interrupted{during}; what finished is kept. Rerun the same command "
+            "with --resume=true to continue.",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":
