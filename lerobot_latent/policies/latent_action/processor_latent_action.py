@@ -1,7 +1,7 @@
 """Pre- and post-processing pipelines of the `latent_action` policy, built from LeRobot's processor steps.
 
 Preprocessor: `operator_input` (the operator's input from `observation.robot_state` onto
-`observation.latent`/`observation.buttons`, LeRobot 0.4.4's path, see `lerobot_latent.foundations.operator_input`) →
+`observation.latent`/`observation.buttons`, LeRobot 0.4.4's path, see `foundations.operator_input`) →
 rename → add batch dim → device → normalize (state and action; the latent passes through).
 Postprocessor: unnormalize → `latent_action_safety` (non-finite rows → zero, clip to action limits) → CPU.
 """
