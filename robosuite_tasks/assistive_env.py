@@ -55,7 +55,8 @@ class AssistiveEnv(ManipulationEnv):
 
     Randomness comes only from `self.rng` (a `numpy.random.Generator`): replacing it with a seeded
     generator before `reset()` makes the episode deterministic. The robot starts at `home_qpos` without
-    noise, like the fixed start state of the paper's studies.
+    noise, like the fixed start state of the paper's studies; `start_noise > 0` perturbs each arm joint
+    of the start by Gaussian noise (see `perturb_start`), for demonstrations that cover more than one start.
 
     Action: 7 arm joint velocities in rad/s (bounded by `max_joint_velocity`), then the gripper command
     (robosuite's Panda gripper integrates its sign: +1 closes, -1 opens). The tool is rigidly held, so the
@@ -63,6 +64,8 @@ class AssistiveEnv(ManipulationEnv):
 
     Args:
         max_joint_velocity: Bound of every arm joint-velocity command, rad/s.
+        start_noise: Standard deviation (rad) of the Gaussian noise added to every arm joint of
+            `home_qpos` at each reset (0: every episode starts at home).
         table_full_size: x, y and z dimensions of the table.
         use_camera_obs: Include the images of `camera_names` in the observations.
         has_renderer: Open an on-screen viewer.
@@ -91,6 +94,7 @@ class AssistiveEnv(ManipulationEnv):
     def __init__(
         self,
         max_joint_velocity: float = 1.0,
+        start_noise: float = 0.0,
         table_full_size: tuple[float, float, float] = (0.8, 0.8, 0.05),
         use_camera_obs: bool = False,
         has_renderer: bool = False,
@@ -108,7 +112,10 @@ class AssistiveEnv(ManipulationEnv):
     ):
         if not max_joint_velocity > 0:
             raise ValueError(f"max_joint_velocity must be positive, got {max_joint_velocity}.")
+        if not (np.isfinite(start_noise) and start_noise >= 0):
+            raise ValueError(f"start_noise must be a finite standard deviation >= 0 rad, got {start_noise}.")
         self.max_joint_velocity = max_joint_velocity
+        self.start_noise = float(start_noise)
         self.table_full_size = table_full_size
         self.table_offset = np.array((0.0, 0.0, 0.8))
         super().__init__(
@@ -225,9 +232,25 @@ class AssistiveEnv(ManipulationEnv):
         )
         return observables
 
+    def perturb_start(self) -> None:
+        """Add Gaussian noise of `start_noise` rad to every arm joint of the (home) start, clipped to the
+        joint ranges. It is drawn from a child of `self.rng` (`Generator.spawn`), which leaves the stream
+        of `self.rng` as it is: a seeded episode's scene and goal do not depend on `start_noise`."""
+        if self.start_noise == 0:
+            return
+        noise = self.rng.spawn(1)[0].normal(0.0, self.start_noise, size=len(self.arm_qpos_indexes))
+        robot = self.robots[0]
+        low, high = self.sim.model.jnt_range[robot._ref_joint_indexes].T
+        qpos = np.clip(self.arm_qpos() + noise, low, high)
+        self.sim.data.qpos[self.arm_qpos_indexes] = qpos
+        self.sim.data.qvel[self.arm_qvel_indexes] = 0.0
+        self.sim.forward()
+
     def _reset_internal(self) -> None:
-        """Robot at home, fingers closed on the tool, then the task's randomization."""
+        """Robot at home (perturbed by `start_noise`), fingers closed on the tool, then the task's
+        randomization."""
         super()._reset_internal()
+        self.perturb_start()
         self.sim.data.qpos[self.finger_qpos_indexes] = [self.grip_half_width, -self.grip_half_width]
         self.robots[0].gripper["right"].current_action = np.array([-GRIPPER_CLOSED, GRIPPER_CLOSED])
         self._sample_episode()

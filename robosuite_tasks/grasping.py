@@ -141,8 +141,10 @@ class GraspingEnv(AssistiveEnv):
         model._model.site_sameframe[model.site_name2id(self.hand_site)] = 0
 
     def _reset_internal(self) -> None:
-        """Robot at home with the gripper open and nothing held, then the task's randomization."""
+        """Robot at home (perturbed by `start_noise`) with the gripper open and nothing held, then the
+        task's randomization."""
         ManipulationEnv._reset_internal(self)
+        self.perturb_start()
         self.sim.data.qpos[self.finger_qpos_indexes] = OPEN_FINGERS
         self.robots[0].gripper["right"].current_action = np.array([1.0, -1.0])
         self.release()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -20,6 +21,55 @@ from lerobot_latent.recording.interrupt import StopFlag
 from lerobot_latent.tasks.base import LatentTaskConfig
 
 GOAL = "goal"
+#: Spawn key of the DART noise's generator, `SeedSequence(reset seed, spawn_key=(DART_STREAM,))`: a stream
+#: apart from the demonstrator's (`default_rng(seed)`) and from the task's own start noise.
+DART_STREAM = 0xDA27
+
+
+@dataclass(frozen=True)
+class DartNoise:
+    """DART-style noise injection (Laskey et al. 2017, "DART: Noise Injection for Robust Imitation
+    Learning"): the env executes the demonstrator's action plus Gaussian noise on the velocity entries,
+    clipped to the action space, while the frame records the demonstrator's own action, its correction
+    from the state the noise led to.
+
+    Attributes:
+        sigma: Standard deviation of the noise, in the action's units (rad/s for joint velocities).
+        entries: Indices of the action entries that are velocities (the others are executed as given).
+    """
+
+    sigma: float
+    entries: tuple[int, ...]
+
+    @classmethod
+    def of(cls, env_cfg: LatentTaskConfig, sigma: float) -> DartNoise | None:
+        """The noise of `--dataset.dart_noise=sigma` for a task (`None` for sigma 0), its velocity entries
+        read from `LatentTaskConfig.action_velocity_of`; refuses a negative sigma or a task without any."""
+        if not (np.isfinite(sigma) and sigma >= 0):
+            raise ValueError(
+                f"--dataset.dart_noise must be a standard deviation >= 0, got {sigma}; 0 records without "
+                "noise injection."
+            )
+        if sigma == 0:
+            return None
+        velocity_of = env_cfg.action_velocity_of()
+        entries = () if velocity_of is None else tuple(i for i, s in enumerate(velocity_of) if s is not None)
+        if not entries:
+            raise ValueError(
+                f"--dataset.dart_noise needs action entries that are velocities; --env.type={env_cfg.type} "
+                "declares none (LatentTaskConfig.action_velocity_of). Record it with --dataset.dart_noise=0."
+            )
+        return cls(float(sigma), entries)
+
+    def generator(self, seed: int) -> np.random.Generator:
+        """The episode's noise generator, from its reset seed."""
+        return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(DART_STREAM,)))
+
+    def executed(self, action: np.ndarray, rng: np.random.Generator, space: gym.spaces.Box) -> np.ndarray:
+        """The action the env executes: `action` plus the noise on `entries`, clipped to `space`."""
+        noisy = np.array(action, dtype=np.float64)
+        noisy[list(self.entries)] += rng.normal(0.0, self.sigma, size=len(self.entries))
+        return np.clip(noisy, space.low, space.high).astype(np.float32)
 
 
 def dataset_features(
@@ -58,14 +108,16 @@ def dataset_features(
 
 
 def episode_frames(
-    env, demonstrator: Demonstrator, seed: int, stop: StopFlag | None = None
+    env, demonstrator: Demonstrator, seed: int, stop: StopFlag | None = None, dart: DartNoise | None = None
 ) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
     """Roll out one demonstration: yields `(frame, info)` per step, info after the step. Each frame's task
     string and goal are those of its own step (`Demonstrator.step_spec`). Ends at the episode's end, or
-    early once `stop` is set."""
+    early once `stop` is set. With `dart`, the env executes the noisy action and the frame keeps the
+    demonstrator's (`DartNoise`)."""
     stop = threading.Event() if stop is None else stop
     observation, info = env.reset(seed=seed)
     episode_spec = demonstrator.reset(env, observation, info, np.random.default_rng(seed))
+    noise = None if dart is None else dart.generator(seed)
     done = False
     while not done and not stop.is_set():
         action = np.asarray(demonstrator.act(observation), dtype=np.float32)
@@ -80,19 +132,26 @@ def episode_frames(
             frame[OBS_ENV_STATE] = observation["environment_state"].astype(np.float32)
         for camera, image in observation.get("pixels", {}).items():
             frame[f"{OBS_IMAGES}.{camera}"] = image
-        observation, _, terminated, truncated, info = env.step(action)
+        executed = action if dart is None else dart.executed(action, noise, env.action_space)
+        observation, _, terminated, truncated, info = env.step(executed)
         done = terminated or truncated
         yield frame, info
 
 
 def record_episode(
-    env, demonstrator: Demonstrator, dataset: LeRobotDataset, seed: int, stop: StopFlag | None = None
+    env,
+    demonstrator: Demonstrator,
+    dataset: LeRobotDataset,
+    seed: int,
+    stop: StopFlag | None = None,
+    dart: DartNoise | None = None,
 ) -> bool:
     """Roll out one demonstration into the dataset's episode buffer; return whether it ran to its end and
-    succeeded (`info["is_success"]` at the last step)."""
+    succeeded (`info["is_success"]` at the last step). With `dart`, the executed actions carry DART noise
+    and the recorded ones are the demonstrator's (`DartNoise`)."""
     stop = threading.Event() if stop is None else stop
     last_info: dict[str, Any] = {}
-    for frame, info in episode_frames(env, demonstrator, seed, stop):
+    for frame, info in episode_frames(env, demonstrator, seed, stop, dart):
         dataset.add_frame(frame)
         last_info = info
     return bool(last_info) and not stop.is_set() and bool(last_info.get("is_success", False))
@@ -177,6 +236,7 @@ def record_shard(
     stop: StopFlag,
     on_attempt: Callable[[bool], None],
     recorder: dict[str, int] | None = None,
+    dart: DartNoise | None = None,
 ) -> tuple[int, int]:
     """Record successful episodes into the dataset at `root` until it holds `num_episodes`.
 
@@ -184,8 +244,8 @@ def record_shard(
     continued, skipping the seeds of the attempts it already made. Every saved episode is committed at once,
     so a hard kill loses at most the episode in progress. Stops early after `max_attempts` attempts in all
     or once `stop` is set; the dataset is finalized in every case. `on_attempt(success)` is called after
-    each full attempt; `recorder` (the settings the seeds depend on) is stored in the commit record.
-    Returns `(episodes in the dataset, attempts in all)`.
+    each full attempt; `recorder` (the settings the seeds depend on) is stored in the commit record;
+    `dart` injects DART noise (`DartNoise`). Returns `(episodes in the dataset, attempts in all)`.
     """
     recorder = recorder or {}
     env = env_cfg.make_env()
@@ -205,7 +265,7 @@ def record_shard(
             next(seeds)
     try:
         while dataset.num_episodes < num_episodes and attempts < max_attempts and not stop.is_set():
-            success = record_episode(env, demonstrator, dataset, next(seeds), stop)
+            success = record_episode(env, demonstrator, dataset, next(seeds), stop, dart)
             if stop.is_set():
                 dataset.clear_episode_buffer()
                 break

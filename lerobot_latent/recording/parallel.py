@@ -17,7 +17,7 @@ from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_latent.recording.commit import commit, read_commit, repair
-from lerobot_latent.recording.episodes import attempt_seeds, record_shard
+from lerobot_latent.recording.episodes import DartNoise, attempt_seeds, record_shard
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
 
@@ -123,6 +123,7 @@ def _worker(
     stop: StopFlag,
     events: mp.Queue,
     parent_pid: int,
+    dart: DartNoise | None = None,
 ) -> None:
     """One shard's recording; reports every attempt, then `("done", worker, saved, attempts)` or an error.
     Stops, with its saved episodes committed, once the parent has exited."""
@@ -141,6 +142,7 @@ def _worker(
                 watch,
                 on_attempt=lambda success: events.put(("attempt", worker, success)),
                 recorder=recorder_of(base_seed, num_workers, worker),
+                dart=dart,
             )
         events.put(("done", worker, saved, attempts))
     except BaseException:  # reported to the parent, which re-raises it with the shard's traceback
@@ -217,6 +219,7 @@ def record_parallel(
     stop: StopFlag,
     on_attempt: Callable[[bool], None],
     resume: bool = False,
+    dart: DartNoise | None = None,
 ) -> tuple[int, int]:
     """Record `num_episodes` episodes in `num_workers` processes, then merge the shards into `root`.
 
@@ -225,7 +228,8 @@ def record_parallel(
     where they stopped. `stop` (a `CONTEXT.Event`) ends every worker after its current step; the workers
     also stop when this process dies. The shards are merged only once all are complete: after an
     interruption or an error they stay, committed, for `--resume=true`; no run deletes them before their
-    episodes are in `root`. Returns `(episodes saved, attempts)`.
+    episodes are in `root`. `dart` injects DART noise in every worker (`DartNoise`). Returns `(episodes
+    saved, attempts)`.
     """
     if resume and root.exists():  # finished already (`resume_shards` checked it holds enough episodes)
         state = read_commit(root)
@@ -247,6 +251,7 @@ def record_parallel(
                 stop,
                 events,
                 os.getpid(),
+                dart,
             ),
             name=f"record-shard-{w}",
         )

@@ -34,6 +34,7 @@ from lerobot_latent.recording.card import write_card
 from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.episodes import (
     GOAL,
+    DartNoise,
     attempt_seeds,
     dataset_features,
     record_episode,
@@ -76,6 +77,11 @@ class DatasetRecordConfig:
         fps: Control rate. Defaults to the task's `fps`; it sets the simulation's control period.
         video: Also record the agentview camera as `observation.images.agentview`, through LeRobot's video
             encoding (robosuite tasks only).
+        dart_noise: DART-style noise injection (Laskey et al. 2017): standard deviation of the Gaussian
+            noise added to the velocity entries of every executed action (rad/s for joint velocities; the
+            task's `action_velocity_of` names them), drawn per episode from its reset seed and clipped to
+            the action space. The recorded action is the demonstrator's own, its correction from where the
+            noise led. 0 (the default): the demonstrator's actions are executed as recorded.
         push_to_hub: Push the finished dataset, with a dataset card, to the Hugging Face Hub.
         private: Create the Hub repository as private.
     """
@@ -85,6 +91,7 @@ class DatasetRecordConfig:
     num_episodes: int | None = None
     fps: int | None = None
     video: bool = False
+    dart_noise: float = 0.0
     push_to_hub: bool = False
     private: bool = False
 
@@ -170,6 +177,7 @@ def validate_config(cfg: RecordConfig) -> LatentTaskConfig:
         raise ValueError(f"--dataset.num_episodes must be positive, got {cfg.dataset.num_episodes}.")
     if cfg.num_workers < 1:
         raise ValueError(f"--num_workers must be at least 1, got {cfg.num_workers}.")
+    DartNoise.of(cfg.env, cfg.dataset.dart_noise)
     if cfg.dataset.video:
         if not hasattr(cfg.env, "camera_name"):
             camera_tasks = [
@@ -191,6 +199,7 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
     `max_attempts_factor × num_episodes` attempts; the episodes recorded until then stay on disk.
     """
     env_cfg = validate_config(cfg)
+    dart = DartNoise.of(env_cfg, cfg.dataset.dart_noise)
     root = resolve_root(cfg.dataset, cfg.resume)
     num_episodes = cfg.dataset.num_episodes or env_cfg.num_episodes
     max_attempts = int(np.ceil(cfg.max_attempts_factor * num_episodes))
@@ -222,6 +231,7 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
                     stop,
                     on_attempt,
                     recorder,
+                    dart,
                 )
             else:
                 saved, attempts = record_parallel(
@@ -236,6 +246,7 @@ def record_dataset(cfg: RecordConfig) -> LeRobotDataset | None:
                     stop,
                     on_attempt,
                     cfg.resume,
+                    dart,
                 )
     finally:
         progress.close()

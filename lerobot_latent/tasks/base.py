@@ -4,6 +4,7 @@ demonstrator and operator view."""
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass, field
 
 import gymnasium as gym
@@ -18,6 +19,15 @@ from lerobot_latent.foundations.operator_contract import (
 )
 from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.foundations.task_contract import Demonstrator, VectorFeature
+
+
+def check_start_noise(start_noise: float) -> None:
+    """Refuse a `--env.start_noise` that is no finite standard deviation >= 0."""
+    if not (math.isfinite(start_noise) and start_noise >= 0):
+        raise ValueError(
+            f"--env.start_noise must be a standard deviation >= 0 (rad), got {start_noise}; 0 starts every "
+            "episode as the task does without perturbation."
+        )
 
 
 @dataclass

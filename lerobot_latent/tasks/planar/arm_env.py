@@ -16,7 +16,9 @@ class PlanarArmEnv(gym.Env):
 
     Observation: `{"agent_pos": q}` (all arms' joint positions, concatenated). Action: joint velocities,
     clipped to `±max_joint_velocity`. Subclasses define the task: the initial-state distribution
-    (`sample_initial_state`), `task_error` (reward is its negative) and the success tolerance.
+    (`sample_initial_state`), `task_error` (reward is its negative) and the success tolerance. With
+    `start_noise > 0`, Gaussian noise perturbs every joint of the sampled start (perturbed starts, off the
+    task's own start distribution: Sine's end effector then starts off the wave).
 
     Args:
         n_joints: Joints per arm (5 in the paper).
@@ -26,6 +28,8 @@ class PlanarArmEnv(gym.Env):
         dt: Integration step, in seconds (the dataset's 1/fps).
         max_joint_velocity: Symmetric joint-velocity limit, rad/s.
         success_tolerance: Task error under which a state counts as solved.
+        start_noise: Standard deviation (rad) of the Gaussian noise added to every joint of the sampled
+            start (0: the task's own start distribution).
         render_mode: `None` or `"rgb_array"`.
     """
 
@@ -40,10 +44,14 @@ class PlanarArmEnv(gym.Env):
         dt: float = 0.1,
         max_joint_velocity: float = 1.0,
         success_tolerance: float = 0.05,
+        start_noise: float = 0.0,
         render_mode: str | None = None,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}.")
+        if not (np.isfinite(start_noise) and start_noise >= 0):
+            raise ValueError(f"start_noise must be a finite standard deviation >= 0 rad, got {start_noise}.")
+        self.start_noise = float(start_noise)
         self.n_joints = n_joints
         self.n_arms = n_arms
         self.link_length = link_length
@@ -72,7 +80,8 @@ class PlanarArmEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start an episode. `options={"state": q}` starts from a given joint configuration."""
+        """Start an episode. `options={"state": q}` starts from a given joint configuration (never
+        perturbed); otherwise from `sample_initial_state`, perturbed by `start_noise`."""
         super().reset(seed=seed)
         if options and "state" in options:
             self.q = self._validated(
@@ -80,6 +89,8 @@ class PlanarArmEnv(gym.Env):
             )
         else:
             self.q = self.sample_initial_state(self.np_random)
+            if self.start_noise > 0:
+                self.q = self.q + self.np_random.normal(0.0, self.start_noise, size=self.q.shape)
         return self._observation(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:

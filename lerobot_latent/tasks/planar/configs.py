@@ -11,7 +11,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 import lerobot_latent.tasks.planar.views as views
 from lerobot_latent.foundations.operator_contract import TaskView
 from lerobot_latent.foundations.task_contract import Demonstrator
-from lerobot_latent.tasks.base import LatentTaskConfig
+from lerobot_latent.tasks.base import LatentTaskConfig, check_start_noise
 
 
 def _state_action_features(dim: int) -> dict[str, PolicyFeature]:
@@ -27,6 +27,10 @@ class PlanarTaskConfig(LatentTaskConfig):
 
     Args:
         posture_spread: Spread (rad) of the random redundant postures that episodes start from.
+        start_noise: Perturbed starts: standard deviation (rad) of the Gaussian noise added to every joint
+            of each episode's start, after `posture_spread` (which keeps the start on the task's curve or
+            grip), drawn from the reset seed. 0 (the default): today's starts. Sizes measured for
+            demonstrations with coverage: docs/tasks.md, "Demonstrations with coverage".
         max_joint_velocity: Joint-velocity limit of the arm (rad/s), also the action-space bound.
         link_length: Length of each of the equal links.
     """
@@ -35,9 +39,14 @@ class PlanarTaskConfig(LatentTaskConfig):
     episode_length: int = 100
     num_episodes: int = 100
     posture_spread: float = 0.1
+    start_noise: float = 0.0
     max_joint_velocity: float = 1.0
     link_length: float = 1.0
     features_map: dict[str, str] = field(default_factory=lambda: {"agent_pos": OBS_STATE, ACTION: ACTION})
+
+    def __post_init__(self):
+        check_start_noise(self.start_noise)
+        super().__post_init__()
 
     def action_velocity_of(self) -> tuple[int, ...]:
         """Every action entry is the velocity of the joint angle of the same index (`q ← q + a·dt`)."""
@@ -57,6 +66,7 @@ class PlanarTaskConfig(LatentTaskConfig):
             **super().gym_kwargs,
             "dt": 1.0 / self.fps,
             "posture_spread": self.posture_spread,
+            "start_noise": self.start_noise,
             "max_joint_velocity": self.max_joint_velocity,
             "link_length": self.link_length,
         }

@@ -18,7 +18,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_latent.foundations.operator_contract import TaskView
 from lerobot_latent.foundations.task_contract import Demonstrator, VectorFeature
-from lerobot_latent.tasks.base import LatentTaskConfig
+from lerobot_latent.tasks.base import LatentTaskConfig, check_start_noise
 from lerobot_latent.tasks.robosuite.demonstrator import ScriptedDemonstrator
 
 #: Arm joint positions plus the gripper opening; arm joint velocities plus the gripper button.
@@ -31,6 +31,10 @@ class RobosuiteTaskConfig(LatentTaskConfig):
 
     Args:
         max_joint_velocity: Bound of the arm's joint-velocity actions, rad/s.
+        start_noise: Perturbed starts: standard deviation (rad) of the Gaussian noise added to every arm
+            joint of the home pose at each reset, drawn from the reset seed (0, the default: every episode
+            starts at home, as in the paper's studies). 0.05 is the size measured for demonstrations with
+            coverage (docs/tasks.md, "Demonstrations with coverage").
         camera_name: Camera observed as `pixels` (e.g. "agentview"); `None` for state only.
         image_size: Height and width of the camera images.
     """
@@ -38,6 +42,7 @@ class RobosuiteTaskConfig(LatentTaskConfig):
     fps: int = 20
     operator_axes: int = 2
     max_joint_velocity: float = 1.0
+    start_noise: float = 0.0
     camera_name: str | None = None
     image_size: int = 128
     features: dict[str, PolicyFeature] = field(default_factory=dict)
@@ -49,6 +54,7 @@ class RobosuiteTaskConfig(LatentTaskConfig):
     environment_state_dim = 0
 
     def __post_init__(self):
+        check_start_noise(self.start_noise)
         self.features = {
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
             "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(self.environment_state_dim,)),
@@ -89,6 +95,7 @@ class RobosuiteTaskConfig(LatentTaskConfig):
             "episode_length": self.episode_length,
             "control_freq": self.fps,
             "max_joint_velocity": self.max_joint_velocity,
+            "start_noise": self.start_noise,
             "camera_name": self.camera_name,
             "image_size": self.image_size,
         }
