@@ -33,8 +33,8 @@ class RobosuiteTaskConfig(LatentTaskConfig):
         max_joint_velocity: Bound of the arm's joint-velocity actions, rad/s.
         start_noise: Perturbed starts: standard deviation (rad) of the Gaussian noise added to every arm
             joint of the home pose at each reset, drawn from the reset seed (0, the default: every episode
-            starts at home, as in the paper's studies). 0.05 is the size measured for demonstrations with
-            coverage (docs/tasks.md, "Demonstrations with coverage").
+            starts at home, as in the paper's studies). Sizes measured for demonstrations with coverage (0.05;
+            Pour 0.02): docs/tasks.md, "Demonstrations with coverage".
         camera_name: Camera observed as `pixels` (e.g. "agentview"); `None` for state only.
         image_size: Height and width of the camera images.
     """
