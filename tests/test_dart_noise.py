@@ -108,6 +108,8 @@ def test_bad_dart_noise_is_refused(tmp_path, sigma):
     with pytest.raises(ValueError, match="--dataset.dart_noise must be"):
         record_dataset(cfg)
     assert not (tmp_path / "d").exists()
+    with pytest.raises(ValueError, match="--dataset.dart_noise must be"):  # at parse time, for the CLI
+        DatasetRecordConfig(dart_noise=sigma)
 
 
 @EnvConfig.register_subclass("test_reach_without_velocities")

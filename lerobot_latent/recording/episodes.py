@@ -41,15 +41,20 @@ class DartNoise:
     sigma: float
     entries: tuple[int, ...]
 
-    @classmethod
-    def of(cls, env_cfg: LatentTaskConfig, sigma: float) -> DartNoise | None:
-        """The noise of `--dataset.dart_noise=sigma` for a task (`None` for sigma 0), its velocity entries
-        read from `LatentTaskConfig.action_velocity_of`; refuses a negative sigma or a task without any."""
+    @staticmethod
+    def check_sigma(sigma: float) -> None:
+        """Refuse a `--dataset.dart_noise` that is no finite standard deviation >= 0."""
         if not (np.isfinite(sigma) and sigma >= 0):
             raise ValueError(
                 f"--dataset.dart_noise must be a standard deviation >= 0, got {sigma}; 0 records without "
                 "noise injection."
             )
+
+    @classmethod
+    def of(cls, env_cfg: LatentTaskConfig, sigma: float) -> DartNoise | None:
+        """The noise of `--dataset.dart_noise=sigma` for a task (`None` for sigma 0), its velocity entries
+        read from `LatentTaskConfig.action_velocity_of`; refuses a negative sigma or a task without any."""
+        cls.check_sigma(sigma)
         if sigma == 0:
             return None
         velocity_of = env_cfg.action_velocity_of()

@@ -95,6 +95,9 @@ class DatasetRecordConfig:
     push_to_hub: bool = False
     private: bool = False
 
+    def __post_init__(self):
+        DartNoise.check_sigma(self.dart_noise)
+
 
 @dataclass
 class RecordConfig:
