@@ -35,10 +35,9 @@ from lerobot_latent.operators.configuration_rational import (  # noqa: E402
     ExpertOperatorConfig,
     RationalOperatorConfig,
 )
-from lerobot_latent.policies.latent_action import LatentActionConfig  # noqa: E402
 from lerobot_latent.runtime.decoder import LatentDecoder  # noqa: E402
 from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint  # noqa: E402
-from lerobot_latent.studies.eating import condition_operator, feed_env_config  # noqa: E402
+from lerobot_latent.studies.eating import EatingSettings, condition_operator, feed_env_config  # noqa: E402
 from lerobot_latent.studies.rollouts import run_condition  # noqa: E402
 from lerobot_latent.studies.statistics import rate_cell, success_interval  # noqa: E402
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
@@ -55,15 +54,11 @@ OPERATORS = {
 
 def train_cvae(dataset, recipe: str, args: argparse.Namespace, path: Path) -> Path:
     """Train and align the study's cVAE with `recipe` on `dataset`; save it at `path`."""
-    relabel = {}
-    if recipe == "relabel":
-        relabel = {
-            "relabel_copies": args.relabel_copies,
-            "relabel_sigma": args.relabel_sigma,
-            "relabel_horizon": args.relabel_horizon,
-            "relabel_task": "robosuite_feed",
-        }
-    config = LatentActionConfig(model="cvae", latent_dim=2, **relabel)
+    copies = args.relabel_copies if recipe == "relabel" else 0
+    settings = EatingSettings(
+        relabel_copies=copies, relabel_sigma=args.relabel_sigma, relabel_horizon=args.relabel_horizon
+    )
+    config = settings.cvae_config()
     result = train_latent_policy(config, dataset, steps=args.train_steps, seed=args.seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)

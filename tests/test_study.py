@@ -148,3 +148,12 @@ def test_noise_free_expert_and_sweep_flags_parse_and_refuse():
         StudyConfig(operator=ExpertOperatorConfig(noise_free=True), betas=[3.0])
     with pytest.raises(ValueError, match="distinct"):
         StudyConfig(betas=[3.0, 3.0])
+
+
+def test_the_eating_cvae_trains_with_relabeling_by_default_and_refuses_bad_settings():
+    config = EatingSettings().cvae_config()
+    assert (config.relabel_copies, config.relabel_sigma, config.relabel_horizon) == (5, 0.05, 5)
+    assert config.relabel_task == "robosuite_feed"
+    assert EatingSettings(relabel_copies=0).cvae_config().relabel_copies == 0
+    with pytest.raises(ValueError, match="--eating.relabel_copies"):
+        StudyConfig(study="eating", eating=EatingSettings(relabel_copies=-1))

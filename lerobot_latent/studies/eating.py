@@ -54,6 +54,12 @@ class EatingSettings:
         demonstrations: Feed demonstrations recorded for the cVAE.
         train_steps: Training steps of the cVAE.
         latent_dim: Latent (stick) dimensions of the cVAE.
+        relabel_copies: Noisy-state relabeling of the cVAE's training (`LatentActionConfig.relabel_*`, as
+            the paper's authors trained): noisy copies per demonstrated state; 0 trains on the
+            demonstrations as recorded. The default (5 copies, σ 0.05 rad, look-ahead 5) was chosen on a
+            validation population (`scripts/eating_recipe.py --seed=1000`, docs/studies.md).
+        relabel_sigma: The relabeling's state noise, rad.
+        relabel_horizon: The relabeling's look-ahead, steps.
         workers: Recording processes.
     """
 
@@ -64,7 +70,22 @@ class EatingSettings:
     demonstrations: int = 80
     train_steps: int = 15_000
     latent_dim: int = 2
+    relabel_copies: int = 5
+    relabel_sigma: float = 0.05
+    relabel_horizon: int = 5
     workers: int = 2
+
+    def cvae_config(self) -> LatentActionConfig:
+        """The study's cVAE, with its training recipe."""
+        relabel = {}
+        if self.relabel_copies:
+            relabel = {
+                "relabel_copies": self.relabel_copies,
+                "relabel_sigma": self.relabel_sigma,
+                "relabel_horizon": self.relabel_horizon,
+                "relabel_task": "robosuite_feed",
+            }
+        return LatentActionConfig(model="cvae", latent_dim=self.latent_dim, **relabel)
 
 
 def feed_env_config(
@@ -97,8 +118,7 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     trained = saved_training(path)
     if trained is not None:
         return path, trained
-    config = LatentActionConfig(model="cvae", latent_dim=settings.latent_dim)
-    result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
+    result = train_latent_policy(settings.cvae_config(), dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
     env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)

@@ -130,6 +130,10 @@ class StudyConfig:
             raise ValueError("--eating.familiarization must be non-negative.")
         if not self.eating.time_limit_s > 0:
             raise ValueError(f"--eating.time_limit_s must be positive, got {self.eating.time_limit_s}.")
+        try:  # a bad --eating.relabel_* is refused before anything is recorded
+            self.eating.cvae_config()
+        except ValueError as error:
+            raise ValueError(str(error).replace("--policy.", "--eating.")) from None
 
 
 def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
