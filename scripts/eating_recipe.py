@@ -6,9 +6,11 @@ cVAE condition runs each with every operator (participants `seed`, `seed + 1`, .
 population starts at 0, so `--seed=1000` is a validation population disjoint from it). Per cell: done
 pressed and reached the morsel, each with its 95% Wilson interval, and the mean completion time.
 
-Recipes: `today` (the demonstrations as recorded) and `relabel` (noisy-state relabeling,
-`--relabel_copies`, `--relabel_sigma`, `--relabel_horizon`). Operators: `rational` (the learning
-operator), `expert` (the population expert) and `noise_free` (the deterministic noise-free expert).
+Recipes: `today` (the demonstrations as recorded), `relabel` (noisy-state relabeling,
+`--relabel_copies`, `--relabel_sigma`, `--relabel_horizon`), `coverage` (a second dataset, recorded from
+perturbed starts with DART-style noise: `--start_noise`, `--dart_noise`) and `coverage_relabel` (both).
+Operators: `rational` (the learning operator), `expert` (the population expert) and `noise_free` (the
+deterministic noise-free expert).
 
     PYTHONPATH=. python scripts/eating_recipe.py --output_dir=outputs/eating_recipe --seed=1000
 """
@@ -45,6 +47,7 @@ from lerobot_latent.training.data import load_columns  # noqa: E402
 from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 
+RECIPES = ("today", "relabel", "coverage", "coverage_relabel")
 OPERATORS = {
     "rational": lambda: RationalOperatorConfig(),
     "expert": lambda: ExpertOperatorConfig(),
@@ -54,7 +57,7 @@ OPERATORS = {
 
 def train_cvae(dataset, recipe: str, args: argparse.Namespace, path: Path) -> Path:
     """Train and align the study's cVAE with `recipe` on `dataset`; save it at `path`."""
-    copies = args.relabel_copies if recipe == "relabel" else 0
+    copies = args.relabel_copies if recipe.endswith("relabel") else 0
     settings = EatingSettings(
         relabel_copies=copies, relabel_sigma=args.relabel_sigma, relabel_horizon=args.relabel_horizon
     )
@@ -83,6 +86,8 @@ def main() -> None:
     parser.add_argument("--relabel_copies", type=int, default=5)
     parser.add_argument("--relabel_sigma", type=float, default=0.05)
     parser.add_argument("--relabel_horizon", type=int, default=5)
+    parser.add_argument("--start_noise", type=float, default=0.05, help="coverage data: start noise, rad")
+    parser.add_argument("--dart_noise", type=float, default=0.03, help="coverage data: DART noise, rad/s")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     for name in args.operators.split(","):
@@ -90,11 +95,22 @@ def main() -> None:
             parser.error(f"--operators: unknown operator {name!r}; use some of {', '.join(OPERATORS)}")
     torch.set_num_threads(1)
     start = time.perf_counter()
-    dataset = record_demonstrations(
-        args.output_dir, "robosuite_feed", RobosuiteFeedConfig(), args.demonstrations, args.seed, args.workers
-    )
+    recipes = args.recipes.split(",")
+    for recipe in recipes:
+        if recipe not in RECIPES:
+            parser.error(f"--recipes: unknown recipe {recipe!r}; use some of {', '.join(RECIPES)}")
     rows, results = [], {"args": {k: str(v) for k, v in vars(args).items()}, "cells": {}}
-    for recipe in args.recipes.split(","):
+    for recipe in recipes:
+        coverage = recipe.startswith("coverage")
+        dataset = record_demonstrations(
+            args.output_dir,
+            "robosuite_feed_coverage" if coverage else "robosuite_feed",
+            RobosuiteFeedConfig(start_noise=args.start_noise if coverage else 0.0),
+            args.demonstrations,
+            args.seed,
+            args.workers,
+            dart_noise=args.dart_noise if coverage else 0.0,
+        )
         path = train_cvae(dataset, recipe, args, args.output_dir / "models" / recipe)
         for name in args.operators.split(","):
             operator = condition_operator(OPERATORS[name](), path)

@@ -28,9 +28,16 @@ class StudyInterrupted(Exception):
 
 
 def record_demonstrations(
-    output_dir: Path, name: str, env: LatentTaskConfig, num_episodes: int, seed: int, workers: int
+    output_dir: Path,
+    name: str,
+    env: LatentTaskConfig,
+    num_episodes: int,
+    seed: int,
+    workers: int,
+    dart_noise: float = 0.0,
 ) -> LeRobotDataset:
-    """The scripted demonstrations of `env` in `output_dir/datasets/<name>` (repo id `local/<name>`).
+    """The scripted demonstrations of `env` in `output_dir/datasets/<name>` (repo id `local/<name>`),
+    with DART-style noise of `dart_noise` on the executed actions (`--dataset.dart_noise`).
 
     A finished recording is reused; an interrupted one (a root or parallel shards holding fewer
     episodes) is continued with the seeds an uninterrupted one would have drawn (`--resume=true` of the
@@ -39,7 +46,9 @@ def record_demonstrations(
     root = output_dir / "datasets" / name
     commit = read_commit(root) if root.is_dir() else None
     if commit is None or commit["episodes"] < num_episodes:
-        dataset = DatasetRecordConfig(repo_id=f"local/{name}", root=str(root), num_episodes=num_episodes)
+        dataset = DatasetRecordConfig(
+            repo_id=f"local/{name}", root=str(root), num_episodes=num_episodes, dart_noise=dart_noise
+        )
         workers = min(workers, num_episodes)
         record = RecordConfig(env=env, dataset=dataset, seed=seed, num_workers=workers, resume=True)
         try:
