@@ -103,7 +103,7 @@ def test_beta_sweep_trains_once_and_runs_the_same_participants_at_each_beta(tmp_
         prepared.append(operator)
         return {name: (tmp_path, 1) for name in CONDITIONS}, {"dataset_root": "x"}
 
-    def conditions(checkpoints, settings, operator, seed):
+    def conditions(checkpoints, settings, operator, seed, output_dir=None):
         seen.append(operator)
         rng = np.random.default_rng(0)
         beta = operator.participant(0).beta  # participant 0 at this β
