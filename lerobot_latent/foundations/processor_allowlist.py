@@ -96,3 +96,26 @@ def processor_problems(data: Any) -> list[str]:
     for index, step in enumerate(data["steps"]):
         problems.extend(step_problems(step, index))
     return problems
+
+
+def safety_step_problems(steps: list) -> list[str]:
+    """Why a postprocessor's steps leave commands unsafe: no `latent_action_safety`, or one before the
+    (last) unnormalizer, which would clip normalized values instead of commands (empty if safe)."""
+    names = [step.get("registry_name") if isinstance(step, dict) else None for step in steps]
+    safety = [i for i, name in enumerate(names) if name == "latent_action_safety"]
+    fix = (
+        "restore it after the unnormalizer, as the policy's make_*_pre_post_processors saves it, or "
+        "re-save the checkpoint (lerobot-latent-train, lerobot-latent-make-interface)"
+    )
+    if not safety:
+        return [
+            "steps: no 'latent_action_safety' step, so commands would not be clipped to the action limits "
+            f"nor non-finite ones zeroed; {fix}"
+        ]
+    unnormalizer = max((i for i, name in enumerate(names) if name == "unnormalizer_processor"), default=-1)
+    if safety[-1] < unnormalizer:
+        return [
+            f"steps: 'latent_action_safety' (step {safety[-1]}) must come after the unnormalizer (step "
+            f"{unnormalizer}); {fix}"
+        ]
+    return []
