@@ -64,9 +64,10 @@ def resolve_checkpoint_dir(path_or_repo_id: str | Path) -> Path:
 
 
 def refuse_unsafe_processors(path_or_repo_id: str | Path) -> None:
-    """Refuse processor JSONs that name a class to import or a step outside the allowlist.
+    """Refuse special files, processor JSONs that name a class to import or a step outside the
+    allowlist, and a postprocessor without `latent_action_safety` after its unnormalizer.
 
-    The gate `LatentActionPolicy.from_pretrained` runs, so that LeRobot's own CLIs (`lerobot-eval`,
+    The gate `SafeLoadingPolicy.from_pretrained` runs, so that LeRobot's own CLIs (`lerobot-eval`,
     `lerobot-record --policy.path=...`), which load the policy before its processors, stop an unsafe
     checkpoint before `make_pre_post_processors` imports anything. Missing processor files are not
     an error here (a policy may be saved alone); `validate_checkpoint` checks everything else.
