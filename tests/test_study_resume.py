@@ -3,6 +3,7 @@ uninterrupted run."""
 
 import dataclasses
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -48,22 +49,16 @@ def uninterrupted(tmp_path_factory) -> Path:
     return output_dir
 
 
-@pytest.mark.parametrize(
-    "phase",
-    [
-        # While the two workers record (the interrupted run used to end in an OfflineModeIsEnabled traceback:
-        # the interrupted recording's episodes wait in its shards, and its root, missing, was looked up on
-        # the Hub).
-        lambda out: committed_episodes(out / "datasets" / ".robosuite_feed.shards" / "shard_0") >= 1,
-        # After the first condition finished.
-        lambda out: (out / "conditions" / "cvae.json").is_file(),
-    ],
-    ids=["recording", "conditions"],
-)
-def test_an_interrupted_study_resumes_to_the_uninterrupted_results(uninterrupted, tmp_path, phase):
+def recording_started(output_dir: Path) -> bool:
+    """The interrupted run used to end in an OfflineModeIsEnabled traceback: the interrupted recording's
+    episodes wait in its shards, and its root, missing, was looked up on the Hub."""
+    return committed_episodes(output_dir / "datasets" / ".robosuite_feed.shards" / "shard_0") >= 1
+
+
+def test_an_interrupted_study_resumes_to_the_uninterrupted_results(uninterrupted, tmp_path):
     output_dir, log = tmp_path / "study", tmp_path / "stderr.txt"
     process = start_study(output_dir, log)
-    wait_for(lambda: phase(output_dir) or process.poll() is not None, timeout=600)
+    wait_for(lambda: recording_started(output_dir) or process.poll() is not None, timeout=600)
     assert process.poll() is None, "the study ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=300) == 130
@@ -77,6 +72,24 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(uninterrupted
     assert refused.returncode == 2 and "--resume=true" in refused.stderr
     resumed = start_study(output_dir, log, "--resume=true")
     assert resumed.wait(timeout=900) == 0, log.read_text()[-3000:]
+    assert results(output_dir) == results(uninterrupted)
+
+
+def test_a_study_resumes_from_its_trained_cvae_and_finished_conditions(uninterrupted, tmp_path):
+    """A run stopped after some conditions (here: their files kept, the rest removed) reruns only what is
+    missing, and reuses the trained cVAE and the finished conditions' trials."""
+    output_dir = tmp_path / "study"
+    shutil.copytree(uninterrupted, output_dir)
+    for name in ("results.json", "trials.json", "results.md", "run.json"):
+        (output_dir / name).unlink()
+    kept, removed = output_dir / "conditions" / "cvae.json", output_dir / "conditions" / "high_assist.json"
+    removed.unlink()
+    stamps = {
+        path: path.stat().st_mtime_ns for path in (kept, output_dir / "models" / "cvae" / "config.json")
+    }
+    subprocess.run([*STUDY, f"--output_dir={output_dir}", "--resume=true"], check=True, timeout=900)
+    assert {path: path.stat().st_mtime_ns for path in stamps} == stamps  # reused, not redone
+    assert removed.is_file()
     assert results(output_dir) == results(uninterrupted)
 
 
