@@ -49,3 +49,26 @@ def test_an_end_effector_stick_has_authority_in_every_band(
         speeds.min(),
         speeds.max(),
     )
+
+
+def test_a_missing_dataset_root_is_one_line_naming_it(tmp_path):
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_latent.evaluation.authority",
+            "--policy_path=/nonexistent",
+            "--env.type=planar_sine",
+            f"--dataset_root={tmp_path / 'nope'}",
+            f"--output_dir={tmp_path / 'out'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert str(tmp_path / "nope") in result.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "out").exists()

@@ -311,14 +311,16 @@ class AuthorityConfig:
 def authority_cli(cfg: AuthorityConfig) -> AuthorityResult:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_latent.training.data import episode_indices, load_columns
+    from lerobot_latent.training.data import check_dataset_root, episode_indices, load_columns
 
     for name in ("policy_path", "env", "dataset_root", "output_dir"):
         if getattr(cfg, name) is None:
             raise ValueError(f"lerobot-latent-authority needs --{name}{'.type' if name == 'env' else ''}=...")
     if cfg.output_dir.exists():
         raise OutputExistsError(f"--output_dir '{cfg.output_dir}' already exists; choose a new one.")
-    dataset = LeRobotDataset(f"local/{Path(cfg.dataset_root).name}", root=cfg.dataset_root)
+    repo_id = f"local/{Path(cfg.dataset_root).name}"
+    check_dataset_root(repo_id, cfg.dataset_root)  # (LeRobot would look a missing root up on the Hub)
+    dataset = LeRobotDataset(repo_id, root=cfg.dataset_root)
     states = load_columns(dataset, [OBS_STATE])[OBS_STATE].double().numpy()
     result = measure_authority(
         cfg.policy_path,
