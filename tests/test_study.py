@@ -157,3 +157,13 @@ def test_the_eating_cvae_trains_with_relabeling_by_default_and_refuses_bad_setti
     assert EatingSettings(relabel_copies=0).cvae_config().relabel_copies == 0
     with pytest.raises(ValueError, match="--eating.relabel_copies"):
         StudyConfig(study="eating", eating=EatingSettings(relabel_copies=-1))
+
+
+def test_the_eating_demonstrations_have_coverage_by_default_and_refuse_bad_noise():
+    settings = EatingSettings()
+    assert settings.demonstrations_env().start_noise == 0.05 and settings.dart_noise == 0.03
+    assert EatingSettings(start_noise=0.0).demonstrations_env().start_noise == 0.0
+    with pytest.raises(ValueError, match="--eating.start_noise"):
+        StudyConfig(study="eating", eating=EatingSettings(start_noise=-0.1))
+    with pytest.raises(ValueError, match="--eating.dart_noise"):
+        StudyConfig(study="eating", eating=EatingSettings(dart_noise=float("nan")))

@@ -60,6 +60,14 @@ class EatingSettings:
             validation population (`scripts/eating_recipe.py --seed=1000`, docs/studies.md).
         relabel_sigma: The relabeling's state noise, rad.
         relabel_horizon: The relabeling's look-ahead, steps.
+        start_noise: Demonstrations with coverage: each Feed demonstration starts from the home pose
+            perturbed by Gaussian noise of this standard deviation on every joint (`--env.start_noise`),
+            rad; 0 starts every one at the home pose.
+        dart_noise: Demonstrations with coverage: DART-style noise on the executed joint velocities,
+            which the scripted demonstrator then corrects (the recorded action is its correction;
+            `--dataset.dart_noise`), rad/s; 0 records clean paths. Both defaults (0.05 rad, 0.03 rad/s)
+            and the relabeling together were the best recipe on the validation population for the
+            population expert and the learning operator alike (docs/studies.md, the causal table).
         workers: Recording processes.
     """
 
@@ -73,7 +81,13 @@ class EatingSettings:
     relabel_copies: int = 5
     relabel_sigma: float = 0.05
     relabel_horizon: int = 5
+    start_noise: float = 0.05
+    dart_noise: float = 0.03
     workers: int = 2
+
+    def demonstrations_env(self) -> RobosuiteFeedConfig:
+        """The Feed task the demonstrations are recorded in (its perturbed starts)."""
+        return RobosuiteFeedConfig(start_noise=self.start_noise)
 
     def cvae_config(self) -> LatentActionConfig:
         """The study's cVAE, with its training recipe."""
@@ -113,7 +127,13 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
     path = output_dir / "models" / "cvae"
     dataset = record_demonstrations(
-        output_dir, "robosuite_feed", RobosuiteFeedConfig(), settings.demonstrations, seed, settings.workers
+        output_dir,
+        "robosuite_feed",
+        settings.demonstrations_env(),
+        settings.demonstrations,
+        seed,
+        settings.workers,
+        dart_noise=settings.dart_noise,
     )
     trained = saved_training(path)
     if trained is not None:

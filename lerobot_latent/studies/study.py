@@ -37,6 +37,7 @@ from lerobot.configs import parser
 from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.foundations.cli import fresh_output_dir, run_cli
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
+from lerobot_latent.recording.episodes import DartNoise
 from lerobot_latent.studies.cooking import CookingSettings, phase_rates, prepare_cooking, write_cooking
 from lerobot_latent.studies.demonstrations import StudyInterrupted, demonstration_coverage
 from lerobot_latent.studies.eating import PAPER, EatingSettings, eating_conditions, prepare_eating
@@ -130,10 +131,15 @@ class StudyConfig:
             raise ValueError("--eating.familiarization must be non-negative.")
         if not self.eating.time_limit_s > 0:
             raise ValueError(f"--eating.time_limit_s must be positive, got {self.eating.time_limit_s}.")
-        try:  # a bad --eating.relabel_* is refused before anything is recorded
+        try:  # a bad --eating.relabel_*, start_noise or dart_noise is refused before anything is recorded
             self.eating.cvae_config()
+            self.eating.demonstrations_env()
+            DartNoise.check_sigma(self.eating.dart_noise)
         except ValueError as error:
-            raise ValueError(str(error).replace("--policy.", "--eating.")) from None
+            message = str(error)
+            for prefix in ("--policy.", "--env.", "--dataset."):
+                message = message.replace(prefix, "--eating.")
+            raise ValueError(message) from None
 
 
 def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
