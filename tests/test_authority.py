@@ -72,3 +72,94 @@ def test_a_missing_dataset_root_is_one_line_naming_it(tmp_path):
     assert result.returncode != 0 and "Traceback" not in result.stderr
     assert str(tmp_path / "nope") in result.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "out").exists()
+
+
+def start_states(env, episodes: int = 3, rows: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Stand-in demonstrations: `episodes` perturbed start poses of the task, `rows` frames each."""
+    rng = np.random.default_rng(0)
+    states = []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=episode)
+        noise = 0.003 * rng.standard_normal((rows, 8))
+        noise[:, 7] = 0.0  # the gripper's opening as it starts
+        states.append(observation["agent_pos"] + noise)
+    return np.concatenate(states).astype(np.float64), np.repeat(np.arange(episodes), rows)
+
+
+@pytest.mark.parametrize(
+    "env_type, names, options",
+    [
+        ("robosuite_pour", ["carry", "pour"], {"num_balls": 20}),
+        ("robosuite_grasp", ["style -1 reach", "style +0 reach", "style +1 reach"], {}),
+        (
+            "robosuite_cook",
+            ["eggs above", "eggs carry", "eggs above_bin", "flour above", "flour above_shelf"]
+            + ["apple above", "apple above_bowl"],
+            {},
+        ),
+    ],
+)
+def test_robosuite_goals_are_the_operator_views_sub_goals(env_type, names, options, tmp_path):
+    from lerobot.envs.configs import EnvConfig
+
+    env_cfg = EnvConfig.get_choice_class(env_type)(
+        operator_axes=2, render_mode=None, start_noise=0.05, **options
+    )
+    env = env_cfg.make_env().unwrapped
+    rng = np.random.default_rng(0)
+    try:
+        states, episodes = start_states(env)
+        observation, info = env.reset(seed=5)
+        goals = env_cfg.make_view().authority_goals(env, info, rng, 3)
+        assert list(goals) == names
+        seen = {name: view.observe(env, observation, info) for name, view in goals.items()}
+        # What the simulated operator's own view wants: the episode's first sub-goal (Cook: each object's
+        # reach as its plan comes to it; Pour: the pouring tilt once carried; Grasp: each style's reach).
+        wanted = {}
+        if env_type == "robosuite_grasp":
+            for name, style in zip(names, (-1.0, 0.0, 1.0), strict=True):
+                view = env_cfg.make_view()
+                view.reset(env, {**info, "goal": np.array([style])}, rng)
+                wanted[name] = view.observe(env, observation, info)
+        else:
+            view = env_cfg.make_view()
+            view.reset(env, info, rng)
+            wanted[names[0]] = view.observe(env, observation, info)
+            if env_type == "robosuite_pour":
+                view.phase = "pour"
+                wanted["pour"] = view.observe(env, observation, info)
+            for name in ("flour", "apple") if env_type == "robosuite_cook" else ():
+                view.step_index = view.plan.index((name, "above"))
+                wanted[f"{name} above"] = view.observe(env, observation, info)
+        for name, operator in wanted.items():
+            np.testing.assert_allclose(seen[name].target, operator.target, err_msg=name)
+            assert seen[name].tolerance == operator.tolerance
+        assert all(np.isfinite(view.target).all() for view in seen.values())
+    finally:
+        env.close()
+    env_cfg.num_modes = 1
+    checkpoint = make_interface(EndEffectorConfig(modes=[["x", "y"]]), env_cfg, tmp_path / "interface")
+    result = measure_authority(checkpoint, env_cfg, states, episodes, per_band=3, grid=3, layouts=1)
+    assert result.goals == names and result.speeds.shape == (len(result.novelty), len(names))
+    assert np.isfinite(result.speeds).any()
+    assert np.all(np.isfinite(result.speeds) | np.isnan(result.speeds))
+    fractions = [band["fraction"] for band in result.bands() if band["pairs"]]
+    assert fractions and all(0.0 <= value <= 1.0 for value in fractions)
+
+
+def test_feed_goals_are_the_three_morsels():
+    from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
+    from robosuite_tasks.feed import FOODS
+
+    env_cfg = RobosuiteFeedConfig(operator_axes=2, render_mode=None)
+    env = env_cfg.make_env().unwrapped
+    try:
+        observation, info = env.reset(seed=3)
+        chosen = env.task_env.goal_index
+        goals = env_cfg.make_view().authority_goals(env, info, np.random.default_rng(0), 3)
+        assert list(goals) == list(FOODS) and env.task_env.goal_index == chosen
+        for index, view in enumerate(goals.values()):
+            target = view.observe(env, observation, info).target
+            np.testing.assert_allclose(target[:2], env.task_env.morsel_positions()[index][:2])
+    finally:
+        env.close()

@@ -8,10 +8,14 @@ a state as out of the data), up to and past that threshold. At each state and fo
 every stick input of a grid is put through the expert oracle's one-step prediction (the checkpoint's own
 processors and policy, then the task's kinematics: `InterfaceOracle.effect`), and the best input's speed
 of the operator's watched point toward the goal is kept. The report is the fraction of (state, goal)
-pairs whose best goal-ward speed reaches `min_speed` (2 cm/s for Feed), per band.
+pairs whose best goal-ward speed reaches `min_speed` (0.02 task units per second), per band.
 
-Goals: Feed's three morsels (the view's target above each); the planar goal tasks' goals drawn by their
-views. (state, goal) pairs already within the goal's tolerance are left out.
+Goals: the task's operator view names them (`TaskView.authority_goals`), from its own sub-goals: Feed's
+three morsels, Pour's pre-pour pose and pouring tilt, Cook's reach above each object and the places it
+is carried to, Grasp's pre-grasp of each style, `--goals` goals drawn by a planar view. Speeds are in
+the view's units: metres for points; the robosuite views scale angles by `TILT_SCALE` (0.1 m/rad), so
+0.02/s is 2 cm/s of the point or 0.2 rad/s of tilt (docs/relabeling.md). (state, goal) pairs already
+within the goal's tolerance are left out.
 
 Example:
     lerobot-latent-authority --policy_path=outputs/eating/models/cvae --env.type=robosuite_feed \\
@@ -33,8 +37,7 @@ from lerobot_latent.coverage import StateCoverage
 from lerobot_latent.foundations.cli import OutputExistsError, run_cli
 from lerobot_latent.foundations.operator_contract import TaskView
 from lerobot_latent.operators.oracle import InterfaceOracle
-from lerobot_latent.tasks.planar.configs import PlanarTaskConfig
-from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
+from lerobot_latent.tasks.base import LatentTaskConfig
 
 #: File names of the report in `--output_dir`.
 TABLE_FILE, FIGURE_FILE, RESULTS_FILE = "authority.md", "authority.png", "authority.json"
@@ -72,7 +75,8 @@ def band_label(low: float, high: float, threshold: float) -> str:
 
 
 def place(env: gym.Env, state: np.ndarray) -> dict:
-    """Put the (unwrapped) task env's robot into `state` and return its observation there."""
+    """Put the (unwrapped) task env's robot into `state` and return its observation there (robosuite:
+    the arm's joints, and the gripper's opening split evenly between its two fingers)."""
     if hasattr(env, "q"):  # planar arms: the state is the joint angles
         env.q = np.asarray(state, dtype=np.float64).copy()
         return env._observation()
@@ -80,45 +84,37 @@ def place(env: gym.Env, state: np.ndarray) -> dict:
 
     task = env.task_env
     data = task.sim.data._data
-    data.qpos[task.arm_qpos_indexes] = state[: len(task.arm_qpos_indexes)]
+    arm = len(task.arm_qpos_indexes)
+    data.qpos[task.arm_qpos_indexes] = state[:arm]
+    data.qpos[task.finger_qpos_indexes] = [state[arm] / 2, -state[arm] / 2]
     mujoco.mj_forward(task.sim.model._model, data)
     return env._observation(task._get_observations(force_update=True))
 
 
 def goal_views(
-    env_cfg: EnvConfig, env: gym.Env, info: dict, goals: int, rng: np.random.Generator
-) -> list[TaskView]:
-    """One reset view per goal of the task: Feed's morsels, or `goals` planar goals drawn by the view."""
-    if isinstance(env_cfg, RobosuiteFeedConfig):
-        task, views = env.task_env, []
-        for index in range(len(task.morsel_positions())):
-            task.goal_index = index
-            view = env_cfg.make_view()
-            view.reset(env, {**info, "goal": task.goal}, rng)
-            views.append(view)
-        return views
-    if isinstance(env_cfg, PlanarTaskConfig):
-        views = []
-        for _ in range(goals):
-            view = env_cfg.make_view()
-            view.reset(env, info, rng)
-            views.append(view)
-        return views
-    raise ValueError(
-        f"Goal-ward authority measures Feed and the planar goal tasks, not --env.type={env_cfg.type} "
-        "(its goals are sequences of sub-goals); use --env.type=robosuite_feed or a planar task."
-    )
+    env_cfg: LatentTaskConfig, env: gym.Env, info: dict, goals: int, rng: np.random.Generator
+) -> dict[str, TaskView]:
+    """The task's goals, by name, as its operator view declares them (`TaskView.authority_goals`)."""
+    views = env_cfg.make_view().authority_goals(env, info, rng, goals)
+    if not views:
+        raise ValueError(
+            f"--env.type={env_cfg.type} declares no goals for goal-ward authority (its view has no "
+            "`authority_goals`); use a task that does (robosuite_feed, pour, cook, grasp or a planar one)."
+        )
+    return views
 
 
 @dataclass
 class AuthorityResult:
-    """Per sampled state: its novelty and, per goal, the best goal-ward speed (NaN: within tolerance)."""
+    """Per sampled state: its novelty and, per goal (named in `goals`), the best goal-ward speed (NaN:
+    within tolerance)."""
 
     novelty: np.ndarray
     speeds: np.ndarray
     threshold: float
     edges: list[float]
     min_speed: float
+    goals: list[str]
 
     def bands(self) -> list[dict]:
         """Per band: states, (state, goal) pairs, fraction of pairs with speed ≥ min_speed (overall and
@@ -151,13 +147,12 @@ class AuthorityResult:
         return rows
 
     def markdown(self, unit: str = "m/s") -> str:
-        goals = self.speeds.shape[1]
         head = (
             f"| novelty band | states | pairs | speed ≥ {self.min_speed:g} {unit} | "
-            + " | ".join(f"goal {g}" for g in range(goals))
+            + " | ".join(self.goals)
             + f" | median best speed ({unit}) |"
         )
-        lines = [head, "|" + "---|" * (5 + goals)]
+        lines = [head, "|" + "---|" * (5 + len(self.goals))]
         for row in self.bands():
             per_goal = " | ".join(
                 f"{value:.0%}" if np.isfinite(value) else "–" for value in row["fraction_per_goal"]
@@ -226,7 +221,7 @@ def measure_authority(
         grid: Stick inputs per axis (the grid spans [-1, 1] on each of `env_cfg.operator_axes` axes).
         min_speed: Goal-ward speed that counts as authority (task units per second).
         sigmas: Noise scales (state units, rad) the states are sampled with.
-        goals: Goals of a planar task (Feed has its three morsels).
+        goals: Goals to draw where the task draws them at random (planar; Grasp with uniform styles).
         layouts: Env resets (plate positions, goals) the states are spread over.
         seed: Seed of the sampling and of the resets.
     """
@@ -238,24 +233,25 @@ def measure_authority(
     states, novelty = sample_states(coverage, train_states, entries, list(sigmas), edges, per_band, rng)
     inputs = stick_grid(env_cfg.operator_axes, grid)
     env = env_cfg.make_env().unwrapped
-    speeds = None
+    speeds, names = None, None
     try:
         chunks = np.array_split(rng.permutation(len(states)), layouts)
         for layout, chunk in enumerate(chunks):
             _, info = env.reset(seed=seed + layout)
             views = goal_views(env_cfg, env, info, goals, rng)
+            names = list(views) if names is None else names
             speeds = np.full((len(states), len(views)), np.nan) if speeds is None else speeds
-            oracle = InterfaceOracle(checkpoint, env, views[0])
+            oracle = InterfaceOracle(checkpoint, env, next(iter(views.values())))
             for row in chunk:
                 observation = place(env, states[row])
                 motion = oracle.effect(observation, inputs, mode=0)
-                for g, view in enumerate(views):
+                for g, view in enumerate(views.values()):
                     seen = view.observe(env, observation, info)
                     if np.linalg.norm(seen.target - seen.position) > seen.tolerance:
                         speeds[row, g] = goal_ward_speed(motion, seen.position, seen.target, env.dt)
     finally:
         env.close()
-    return AuthorityResult(novelty, speeds, coverage.threshold, edges, min_speed)
+    return AuthorityResult(novelty, speeds, coverage.threshold, edges, min_speed, names)
 
 
 def save_figure(result: AuthorityResult, path: Path, title: str) -> None:
@@ -284,13 +280,15 @@ class AuthorityConfig:
 
     Args:
         policy_path: The interface checkpoint (`pretrained_model` folder).
-        env: The task (`--env.type=robosuite_feed`, a planar task); `operator_axes` sets the stick.
+        env: The task (`--env.type=robosuite_feed|pour|cook|grasp`, a planar task); `operator_axes` sets
+            the stick.
         dataset_root: The demonstrations the checkpoint was trained on (a local LeRobot dataset).
         output_dir: Folder for authority.md, authority.png and authority.json; must not exist.
         per_band: States per novelty band.
         grid: Stick inputs per axis.
-        min_speed: Goal-ward speed that counts (task units per second; 0.02 m/s for Feed).
-        goals: Goals per planar layout.
+        min_speed: Goal-ward speed that counts (the view's units per second: 0.02 is 2 cm/s on the
+            robosuite tasks, or 0.2 rad/s of tilt).
+        goals: Goals per layout where the task draws them at random (planar; Grasp's uniform styles).
         layouts: Env resets the states are spread over.
         seed: Seed of the sampling.
     """
@@ -337,7 +335,12 @@ def authority_cli(cfg: AuthorityConfig) -> AuthorityResult:
     cfg.output_dir.mkdir(parents=True)
     table = result.markdown()
     (cfg.output_dir / TABLE_FILE).write_text(f"# Goal-ward authority of {cfg.policy_path}\n\n{table}\n")
-    results = {"threshold": result.threshold, "min_speed": result.min_speed, "bands": result.bands()}
+    results = {
+        "threshold": result.threshold,
+        "min_speed": result.min_speed,
+        "goals": result.goals,
+        "bands": result.bands(),
+    }
     (cfg.output_dir / RESULTS_FILE).write_text(json.dumps(results, indent=2))
     save_figure(result, cfg.output_dir / FIGURE_FILE, f"goal-ward authority: {cfg.policy_path}")
     print(table)

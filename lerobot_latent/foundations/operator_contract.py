@@ -128,6 +128,19 @@ class TaskView(abc.ABC):
         """Whether the episode counts as a success now (default: the task's own check)."""
         return bool(info["is_success"])
 
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView] | None:
+        """The task's goals for goal-ward authority (`lerobot-latent-authority`), once the env is reset
+        (asked of a fresh view, not itself reset).
+
+        By name, one view per goal, made from this view's own sub-goals: its `observe` gives that goal's
+        target and tolerance at whatever state the arm is put in (it never moves on to another sub-goal),
+        and every goal view watches the same `position` as this one. `count` is how many goals to draw
+        where the task draws its goal at random. `None` (this default): the task declares no goals, and
+        the measure refuses it."""
+        return None
+
 
 #: The gymnasium id of `make_task_env` (registered by `lerobot_latent.tasks`).
 TASK_ENV_ID = "lerobot_latent/Task-v0"

@@ -49,6 +49,17 @@ class PlanarGoalView(TaskView):
     def success(self, view: OperatorView, info: dict[str, Any]) -> bool:
         return bool(np.linalg.norm(view.position - view.target) <= view.tolerance)
 
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView]:
+        """`count` goals drawn as the operator's episodes draw theirs (`reset`)."""
+        goals = {}
+        for index in range(count):
+            view = type(self)()
+            view.reset(env, info, rng)
+            goals[f"goal {index}"] = view
+        return goals
+
     def end_effector(self, env: gym.Env) -> np.ndarray:
         return np.asarray(env.end_effectors()[0], dtype=np.float64)
 

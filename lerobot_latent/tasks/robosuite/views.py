@@ -41,6 +41,7 @@ from scipy.spatial.transform import Rotation
 
 from lerobot_latent.foundations.operator_contract import OperatorView, TaskView
 from robosuite_tasks.cook import APPLE_RADIUS, BIN_HEIGHT, SHELF_CENTER, SUBTASKS
+from robosuite_tasks.feed import FOODS
 from robosuite_tasks.pour import BOWL_HEIGHT, CUP_BOTTOM
 
 #: Feed: how far inside the hover band's ends (as a fraction of its height) the target stays.
@@ -84,9 +85,27 @@ class FeedView(TaskView):
     def end_effector(self, env: gym.Env) -> np.ndarray:
         return env.task_env.tip_position()
 
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView]:
+        """The three morsels: the view of an episode whose goal is each (the task's goal is restored)."""
+        task, goals, chosen = env.task_env, {}, env.task_env.goal_index
+        try:
+            for index, food in enumerate(FOODS):
+                task.goal_index = index
+                view = FeedView()
+                view.reset(env, {**info, "goal": task.goal}, rng)
+                goals[food] = view
+        finally:
+            task.goal_index = chosen
+        return goals
+
 
 class PourView(TaskView):
     """The lip and the cup's tilt through the carry, pour and level phases (module docstring)."""
+
+    #: Whether the phase stays as set (a goal of `authority_goals`) instead of following the episode.
+    pinned = False
 
     def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
 
@@ -99,9 +118,9 @@ class PourView(TaskView):
     def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
         position = self.position(env)
         lip = position[:3]
-        if self.phase == "carry" and np.linalg.norm(lip - self.above) <= POUR_TOLERANCE:
+        if not self.pinned and self.phase == "carry" and np.linalg.norm(lip - self.above) <= POUR_TOLERANCE:
             self.phase = "pour"
-        if self.phase == "pour" and 1.0 - info["cup_fraction"] >= self.fraction:
+        if not self.pinned and self.phase == "pour" and 1.0 - info["cup_fraction"] >= self.fraction:
             self.phase = "level"
         target_tilt = POUR_TILT if self.phase == "pour" else 0.0
         tolerance = TILT_SCALE * LEVEL_TILT if self.phase == "level" else POUR_TOLERANCE
@@ -120,6 +139,19 @@ class PourView(TaskView):
     def end_effector(self, env: gym.Env) -> np.ndarray:
         task = env.task_env
         return task.site_pose(task.lip_site)[0]
+
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView]:
+        """The pre-pour pose (carry: the lip above the bowl, the cup upright) and the pouring tilt there
+        (pour); level has carry's target with a looser tolerance, so it is no goal of its own."""
+        goals = {}
+        for phase in ("carry", "pour"):
+            view = PourView()
+            view.reset(env, info, rng)
+            view.phase, view.pinned = phase, True
+            goals[phase] = view
+        return goals
 
 
 #: Cook: lift height after a grasp and height above a grasp point before descending onto it (m), the
@@ -155,7 +187,15 @@ class CookView(TaskView):
     circle about the bowl's axis until `stir_passes` turns) → open → withdraw. A dropped object sends
     the person back to grasping it. `recipe` chains eggs, flour and apple; the last withdrawal is the
     final sub-goal. Success is the task's own check (`info["is_success"]`).
+
+    Goal-ward authority's goals (`authority_goals`) are the sub-goals of `COOK_AUTHORITY_PHASES` in the
+    plan: the reach above each object before its grasp, and each place a held object is carried to
+    (the descents from there, the pouring and the stirring are short moves from those points). A goal
+    that needs the object held takes it as held the way it is grasped (`object_goal`).
     """
+
+    #: The (sub-task, phase) this view stays at (a goal of `authority_goals`); `None`: the plan's.
+    pinned: tuple[str, str] | None = None
 
     def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
 
@@ -164,8 +204,7 @@ class CookView(TaskView):
         self.offset = cook_pour_point_offset(task)
         lip = self.offset[:2] / np.linalg.norm(self.offset[:2])
         self.pour_axis = np.cross([0.0, 0.0, 1.0], [*lip, 0.0])  # tilting about it lowers the lip
-        subtasks = SUBTASKS if task.subtask == "recipe" else (task.subtask,)
-        self.plan = [(name, phase) for name in subtasks for phase in COOK_PHASES[name]]
+        self.plan = cook_plan(task)
         self.step_index, self.phase_steps, self.steps_per_s = 0, 0, 1.0 / task.control_timestep
         self.anchor: np.ndarray | None = None
         return np.asarray(info["goal"], dtype=np.float32)
@@ -183,6 +222,9 @@ class CookView(TaskView):
     def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
         task = env.task_env
         position = self.position(env)
+        if self.pinned is not None:
+            target, tolerance, gripper, _ = self.sub_goal(task, *self.pinned, position, info)
+            return OperatorView(position, target, tolerance, final=False, gripper=gripper)
         while True:
             name, phase = self.plan[self.step_index]
             target, tolerance, gripper, reached = self.sub_goal(task, name, phase, position, info)
@@ -192,6 +234,21 @@ class CookView(TaskView):
             self.step_index, self.phase_steps, self.anchor = self.step_index + 1, 0, None
         self.phase_steps += 1
         return OperatorView(position, target, tolerance, final=final, gripper=gripper)
+
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView]:
+        """One pinned view per sub-goal of `COOK_AUTHORITY_PHASES` in the plan, by "<object> <phase>";
+        flour's carry is left out of a recipe (its target is the eggs' one: above the bowl)."""
+        goals: dict[str, TaskView] = {}
+        for name, phase in cook_plan(env.task_env):
+            if phase not in COOK_AUTHORITY_PHASES or (phase == "carry" and "eggs carry" in goals):
+                continue
+            view = CookView()
+            view.reset(env, info, rng)
+            view.pinned = (name, phase)
+            goals[f"{name} {phase}"] = view
+        return goals
 
     def back_to(self, phase: str) -> None:
         """Go back to an earlier sub-goal of the current sub-task (a failed grasp, a dropped object)."""
@@ -208,7 +265,7 @@ class CookView(TaskView):
         index = ("eggs", "flour", "apple").index(name)
         held = task.held == index
         needs_hold = phase not in ("above", "descend", "close", "release", "withdraw")
-        if needs_hold and not held:  # dropped (or never held): grasp it again
+        if needs_hold and not held and self.pinned is None:  # dropped (or never held): grasp it again
             self.back_to("above")
             phase = "above"
 
@@ -220,20 +277,22 @@ class CookView(TaskView):
             return rotation if norm <= limit else rotation * (limit / norm)
 
         grasp_rotation, carry_rotation = tolerated(COOK_GRASP_ROTATION), position[3:]
+        grasp = task.grasp_point(index)
 
         def grip_goal(point: np.ndarray) -> np.ndarray:
             return np.append(point + self.offset, grasp_rotation)
 
         def object_goal(point: np.ndarray) -> np.ndarray:
-            """The pour point's target that brings the held object's origin to `point`."""
+            """The pour point's target that brings the held object's origin to `point` (an object not
+            held, for a pinned goal: as if held by its grasp point with the hand at home rotation)."""
             origin = task.body_pose(task.graspable_body_ids[index])[0]
-            return np.append(point + position[:3] - origin, carry_rotation)
+            carried = position[:3] - origin if held else grasp + self.offset - origin
+            return np.append(point + carried, carry_rotation)
 
         def near(target: np.ndarray, tolerance: float) -> bool:
             return bool(np.linalg.norm(position - target) <= tolerance)
 
         open_, close = -1.0, 1.0
-        grasp = task.grasp_point(index)
         bowl_above = task.bowl_position() + [0.0, 0.0, BOWL_HEIGHT + POUR_HEIGHT]
         if phase == "above":
             target = grip_goal(grasp + [0.0, 0.0, COOK_ABOVE])
@@ -295,6 +354,8 @@ class CookView(TaskView):
         raise ValueError(f"Unknown Cook sub-goal {phase!r} of {name!r}.")
 
 
+#: Cook's sub-goals that are goals of goal-ward authority (`CookView.authority_goals`).
+COOK_AUTHORITY_PHASES = ("above", "carry", "above_bin", "above_shelf", "above_bowl")
 #: Cook's sub-goals per sub-task, in order (see `CookView`).
 COOK_PHASES = {
     "eggs": ("above", "descend", "close", "lift", "carry", "pour", "level", "above_bin", "into_bin")
@@ -303,6 +364,12 @@ COOK_PHASES = {
     + ("release", "withdraw"),
     "apple": ("above", "descend", "close", "lift", "above_bowl", "into_bowl", "stir", "release", "withdraw"),
 }
+
+
+def cook_plan(task: Any) -> list[tuple[str, str]]:
+    """The (sub-task, phase) sub-goals of the task's `subtask`, in order (`COOK_PHASES`)."""
+    subtasks = SUBTASKS if task.subtask == "recipe" else (task.subtask,)
+    return [(name, phase) for name in subtasks for phase in COOK_PHASES[name]]
 
 
 def cook_pour_point_offset(task: Any) -> np.ndarray:
@@ -315,6 +382,9 @@ class GraspView(TaskView):
     """The grip point, hand pitch and finger opening through the reach, approach, close and lift
     sub-goals of the intended style (module docstring)."""
 
+    #: Whether the phase stays as set (a goal of `authority_goals`) instead of following the episode.
+    pinned = False
+
     def reset(self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
         task = env.task_env
         self.style = float(np.asarray(info["goal"]).reshape(-1)[0])
@@ -325,30 +395,29 @@ class GraspView(TaskView):
 
     def observe(self, env: gym.Env, observation: dict[str, Any], info: dict[str, Any]) -> OperatorView:
         task = env.task_env
-        grip, rotation = task.site_pose(task.grip_site)
-        pitch = float(np.arcsin(np.clip(-rotation[2, 2], -1.0, 1.0)))  # the approach axis below horizontal
+        position = self.position(env)
         opening = float(task.gripper_opening())
-        position = np.concatenate([grip, [TILT_SCALE * pitch, OPENING_SCALE * opening]])
         grasp, style_pitch = task.grasp_target(self.style)
         approach_axis = np.array([0.0, np.cos(style_pitch), -np.sin(style_pitch)])
         pose = {"reach": grasp - GRASP_STANDOFF * approach_axis, "approach": grasp, "close": grasp}
-        # Consecutive steps with (positive) or without (negative) both fingers on the object.
-        if bool(info["grasped"]):
-            self.contact = max(self.contact, 0) + 1
-        else:
-            self.contact = min(self.contact, 0) - 1
 
         def distance(phase: str) -> float:
             return float(np.linalg.norm(position[:4] - np.append(pose[phase], TILT_SCALE * style_pitch)))
 
-        if self.phase == "reach" and distance("reach") <= GRASP_REACH_TOLERANCE:
-            self.phase = "approach"
-        if self.phase == "approach" and distance("approach") <= GRASP_TOLERANCE:
-            self.phase = "close"
-        if self.phase == "close" and self.contact >= self.settle_steps:
-            self.phase, self.lift_target = "lift", grasp + [0.0, 0.0, GRASP_LIFT]
-        elif self.phase == "lift" and self.contact <= -self.settle_steps:
-            self.phase, self.held = "approach", 0
+        if not self.pinned:
+            # Consecutive steps with (positive) or without (negative) both fingers on the object.
+            if bool(info["grasped"]):
+                self.contact = max(self.contact, 0) + 1
+            else:
+                self.contact = min(self.contact, 0) - 1
+            if self.phase == "reach" and distance("reach") <= GRASP_REACH_TOLERANCE:
+                self.phase = "approach"
+            if self.phase == "approach" and distance("approach") <= GRASP_TOLERANCE:
+                self.phase = "close"
+            if self.phase == "close" and self.contact >= self.settle_steps:
+                self.phase, self.lift_target = "lift", grasp + [0.0, 0.0, GRASP_LIFT]
+            elif self.phase == "lift" and self.contact <= -self.settle_steps:
+                self.phase, self.held = "approach", 0
         if self.phase == "lift":
             pose["lift"] = self.lift_target
             self.held = self.held + 1 if distance("lift") <= GRASP_LIFT_TOLERANCE else 0
@@ -364,6 +433,27 @@ class GraspView(TaskView):
             gripper=1.0 if self.phase in ("close", "lift") else -1.0,
         )
 
+    def position(self, env: gym.Env) -> np.ndarray:
+        """The grip point, the hand's pitch (the approach axis below horizontal, scaled by `TILT_SCALE`)
+        and the finger opening (scaled by `OPENING_SCALE`)."""
+        task = env.task_env
+        grip, rotation = task.site_pose(task.grip_site)
+        pitch = float(np.arcsin(np.clip(-rotation[2, 2], -1.0, 1.0)))
+        return np.concatenate([grip, [TILT_SCALE * pitch, OPENING_SCALE * float(task.gripper_opening())]])
+
     def end_effector(self, env: gym.Env) -> np.ndarray:
         task = env.task_env
         return task.site_pose(task.grip_site)[0]
+
+    def authority_goals(
+        self, env: gym.Env, info: dict[str, Any], rng: np.random.Generator, count: int
+    ) -> dict[str, TaskView]:
+        """The reach (pre-grasp) sub-goal of each style the task asks for: its `style_levels`, or
+        `count` evenly spaced styles over its `style_range` when its styles are uniform."""
+        task, goals = env.task_env, {}
+        for style in np.linspace(*task.style_range, task.style_levels or count):
+            view = GraspView()
+            view.reset(env, {**info, "goal": np.array([style], dtype=np.float32)}, rng)
+            view.pinned = True
+            goals[f"style {style:+.2g} reach"] = view
+        return goals
