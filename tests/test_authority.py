@@ -163,3 +163,20 @@ def test_feed_goals_are_the_three_morsels():
             np.testing.assert_allclose(target[:2], env.task_env.morsel_positions()[index][:2])
     finally:
         env.close()
+
+
+def test_a_task_whose_view_declares_no_goals_is_refused_naming_it():
+    from lerobot_latent.evaluation.authority import goal_views
+    from lerobot_latent.foundations.operator_contract import TaskView
+
+    class NoGoals(TaskView):
+        reset = observe = end_effector = None
+
+    class Task:
+        type = "some_task"
+
+        def make_view(self):
+            return NoGoals()
+
+    with pytest.raises(ValueError, match="--env.type=some_task declares no goals"):
+        goal_views(Task(), None, {}, 3, np.random.default_rng(0))
