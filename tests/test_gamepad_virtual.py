@@ -58,6 +58,7 @@ class VirtualGamepad:
 
         pygame.init()
         pygame.joystick.init()
+        pygame.event.get()  # joysticks of earlier tests leave events behind
         self.sdl = sdl
         self.index = sdl.SDL_JoystickAttachVirtual(GAMECONTROLLER, AXES, BUTTONS, HATS)
         if self.index < 0:
@@ -148,7 +149,8 @@ def test_gripper_mode_and_done_buttons(pad, gamepad):
 
 def test_a_stick_held_without_device_updates_keeps_its_command(pad, gamepad):
     """SDL keeps a device's last state until it reports a change: a stick held still for 200 ms (no
-    update from the device) is the person's steady input, read fresh each time, not a stale reading."""
+    update from the device) reads as the person's steady input. A still hand cannot be told from a silent
+    device this way; the watchdog is on the reads (below)."""
     pad.axis(X, 1.0)
     assert gamepad.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4)
     time.sleep(0.2)
@@ -156,17 +158,103 @@ def test_a_stick_held_without_device_updates_keeps_its_command(pad, gamepad):
     assert not gamepad.lost
 
 
-def test_unplugged_controller_gives_zero_once_and_is_lost(pad, gamepad, caplog):
+@pytest.mark.parametrize("seen_by", ["removed", "joystick(s)"])
+def test_unplugged_controller_gives_zero_once_and_is_lost(pad, gamepad, caplog, seen_by):
+    """Unplugged: pygame's `JOYDEVICEREMOVED` event says so, or (its event taken by another pygame user)
+    the joystick count dropping below the count at connect."""
+    import pygame
+
     pad.axis(X, 1.0)
     pad.button(CLOSE, True)
     assert gamepad.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4)
     pad.unplug()
+    if seen_by == "joystick(s)":
+        pygame.event.get(pygame.JOYDEVICEREMOVED)
     with caplog.at_level(logging.WARNING):
         actions = [gamepad.get_action() for _ in range(5)]
     assert all(not any(action.values()) for action in actions)
     assert gamepad.lost
-    messages = [record.getMessage() for record in caplog.records if "disconnected" in record.getMessage()]
-    assert len(messages) == 1 and "\n" not in messages[0]
+    messages = [record.getMessage() for record in caplog.records if record.levelno >= logging.WARNING]
+    assert len(messages) == 1 and "\n" not in messages[0] and seen_by in messages[0]
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def clocked(pad, tmp_path):
+    """The real gamepad path on a fake clock."""
+    device = LatentGamepadTeleop(LatentGamepadConfig(calibration_dir=tmp_path), clock=FakeClock())
+    device.connect()
+    yield device
+    device.disconnect()
+
+
+def test_a_held_stick_is_zero_when_the_reads_stall(pad, clocked, monkeypatch, caplog):
+    """The stick is held while LeRobot's `GamepadController.update()` (the event pump) stalls for 200 ms:
+    that reading is zero (more than 100 ms since the read began), with one line; reads resume, so does the
+    stick."""
+    pad.axis(X, 1.0)
+    pad.button(CLOSE, True)
+    assert clocked.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4)
+    update = clocked.controller.update
+
+    def stalled_update():
+        clocked.clock.now += 0.2
+        update()
+
+    monkeypatch.setattr(clocked.controller, "update", stalled_update)
+    with caplog.at_level(logging.WARNING):
+        assert not any(clocked.get_action().values())
+    monkeypatch.setattr(clocked.controller, "update", update)
+    clocked.clock.now += 0.05
+    action = clocked.get_action()
+    assert action["latent.0"] == pytest.approx(1.0, abs=1e-4) and action["gripper"] == 1.0
+    (message,) = [record.getMessage() for record in caplog.records]
+    assert "200 ms" in message and not clocked.lost
+
+
+def test_a_read_that_raises_is_zero_until_reads_resume(pad, clocked, monkeypatch, caplog):
+    import pygame
+
+    pad.axis(X, 1.0)
+    update = clocked.controller.update
+
+    def failing_update():
+        raise pygame.error("Joystick not initialized")
+
+    monkeypatch.setattr(clocked.controller, "update", failing_update)
+    with caplog.at_level(logging.WARNING):
+        assert not any(clocked.get_action().values()) and not any(clocked.get_action().values())
+    (message,) = [record.getMessage() for record in caplog.records]
+    assert "read failed (error: Joystick not initialized)" in message
+    monkeypatch.setattr(clocked.controller, "update", update)
+    assert clocked.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4) and not clocked.lost
+
+
+def test_joydeviceremoved_is_an_unplug_and_another_joystick_leaving_is_not(pad, gamepad, caplog):
+    """Another controller leaving (its own `JOYDEVICEREMOVED` explains the lower count) changes nothing;
+    ours leaving is seen by its event."""
+    second = VirtualGamepad(pad.sdl)
+    pad.axis(X, 1.0)
+    assert gamepad.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4)
+    second.index = 1
+    second.unplug()  # 2 joysticks at the last read, 1 now
+    assert gamepad.get_action()["latent.0"] == pytest.approx(1.0, abs=1e-4) and not gamepad.lost
+    third = VirtualGamepad(pad.sdl)
+    pad.unplug()  # ours: SDL's device index 0
+    with caplog.at_level(logging.WARNING):
+        assert not any(gamepad.get_action().values())
+    assert gamepad.lost
+    (message,) = [record.getMessage() for record in caplog.records]
+    assert "pygame reports the joystick removed" in message
+    third.index = 0
+    third.unplug()
 
 
 def session_config(checkpoint: Path, output_dir: Path, **kwargs) -> TeleopConfig:
@@ -216,5 +304,38 @@ def test_unplugged_mid_session_sends_zero_then_stops_and_saves(
     np.testing.assert_allclose(latents[:6], 0.5, atol=1e-4)
     assert latents[6] == 0.0 and not dataset[6][OBS_BUTTONS].numpy().any()
     assert not dataset[6]["action"].numpy().any()  # the zero command
-    gone = [record.getMessage() for record in caplog.records if "gone" in record.getMessage()]
-    assert len(gone) == 1 and "\n" not in gone[0]
+    # One line from the device (the zero command), one from the session (it stops, the recording saved).
+    unplugged, stopped = (rec.getMessage() for rec in caplog.records if rec.levelno >= logging.WARNING)
+    assert "the device is gone (pygame reports the joystick removed)" in unplugged
+    assert "the session stops" in stopped and "\n" not in unplugged + stopped
+
+
+def test_a_session_zeroes_the_steps_after_a_stalled_read(pad, cae_checkpoint, tmp_path, monkeypatch, caplog):
+    """The stick is held through a session whose 5th read stalls for 200 ms (fake clock): the step acting
+    on that read records a zero stick and command-free buttons, the steps around it the stick."""
+    clock = FakeClock()
+
+    class StallsOnce(LatentGamepadTeleop):
+        reads = 0
+
+        def _read(self):
+            self.reads += 1
+            clock.now += 0.2 if self.reads == 5 else 0.01
+            return super()._read()
+
+    monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: StallsOnce(cfg, clock))
+    pad.axis(X, 0.55)
+    pad.button(CLOSE, True)
+    cfg = session_config(cae_checkpoint, tmp_path / "stalled", record=True, video=False)
+    with caplog.at_level(logging.WARNING):
+        result = run_session(cfg)
+    assert result.steps == 20  # the episode runs to its end
+    dataset = LeRobotDataset("local/teleop", root=result.dataset)
+    latents = np.stack([dataset[i][OBS_LATENT].numpy() for i in range(len(dataset))])
+    buttons = np.stack([dataset[i][OBS_BUTTONS].numpy() for i in range(len(dataset))])
+    stale = np.arange(20) == 4  # step i acts on read i + 1 (the reset's is read 1)
+    np.testing.assert_allclose(latents[~stale], 0.5, atol=1e-4)  # planar Sine: one stick axis
+    assert not latents[stale].any() and not buttons[stale].any()
+    assert (buttons[~stale, 0] == 1.0).all()
+    stalls = [record.getMessage() for record in caplog.records if "no successful read" in record.getMessage()]
+    assert len(stalls) == 1

@@ -1,5 +1,6 @@
 """Human devices (mapping, stale and disconnected zeroing, missing devices) and `lerobot-latent-teleop`."""
 
+import logging
 import sys
 from pathlib import Path
 
@@ -10,6 +11,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot_latent.foundations.operator_input import DONE, GRIPPER, MODE, OBS_BUTTONS, OBS_LATENT
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.devices import (
+    DeviceLostError,
     DeviceNotFoundError,
     DeviceReading,
     HumanDeviceConfig,
@@ -19,7 +21,7 @@ from lerobot_latent.teleop.devices import (
     make_device,
     map_axes,
 )
-from lerobot_latent.teleop.session import TeleopConfig, run_session, safe_action
+from lerobot_latent.teleop.session import DeviceOperator, TeleopConfig, run_session, safe_action
 
 
 class FakeClock:
@@ -31,19 +33,23 @@ class FakeClock:
 
 
 class FakeDevice(LatentDeviceTeleop):
-    """A device whose reading (or absence) the test sets."""
+    """A device whose reading (or failure) the test sets; a read takes `stall` seconds of the fake clock."""
 
     name = "fake"
 
     def __init__(self, config: HumanDeviceConfig, clock: FakeClock):
         super().__init__(config, clock)
-        self.reading: DeviceReading | None = None
+        self.reading: DeviceReading | Exception | None = None
+        self.stall = 0.0
         self.connected = False
 
     def _connect_device(self) -> None:
         self.connected = True
 
     def _read(self) -> DeviceReading | None:
+        self.clock.now += self.stall
+        if isinstance(self.reading, Exception):
+            raise self.reading
         return self.reading
 
     def _disconnect_device(self) -> None:
@@ -54,8 +60,8 @@ class FakeDevice(LatentDeviceTeleop):
         return self.connected
 
 
-def pressed(stamp: float, axes=(0.8, -0.5)) -> DeviceReading:
-    return DeviceReading(axes=np.array(axes), gripper=1.0, mode=True, done=True, stamp=stamp)
+def pressed(axes=(0.8, -0.5)) -> DeviceReading:
+    return DeviceReading(axes=np.array(axes), gripper=1.0, mode=True, done=True)
 
 
 @pytest.fixture
@@ -65,25 +71,76 @@ def device(tmp_path) -> FakeDevice:
     return device
 
 
-def test_fresh_input_passes_and_stale_input_is_zero(device):
-    device.reading = pressed(stamp=device.clock.now - 0.05)
+def is_zero(command) -> bool:
+    return not command.latent.any() and not command.buttons.any()
+
+
+def warnings_of(caplog) -> list[str]:
+    return [record.getMessage() for record in caplog.records if record.levelno >= logging.WARNING]
+
+
+def test_a_read_within_stale_input_s_passes(device):
+    device.reading, device.stall = pressed(), 0.05
     command = device.operator_input()
     np.testing.assert_allclose(command.latent, [0.8, -0.5], rtol=1e-6)
     assert command.buttons[GRIPPER] == 1.0 and command.buttons[MODE] == 1.0 and command.buttons[DONE] == 1.0
-    device.clock.now += 0.06  # the same reading is now 110 ms old
-    command = device.operator_input()
-    assert not command.latent.any() and not command.buttons.any()
-    device.reading = pressed(stamp=device.clock.now)
-    assert device.operator_input().latent.any()
+    assert device.input_age() == pytest.approx(0.05) and device.input_live("use")
+
+
+def test_a_stalled_read_is_zero_once_and_reads_resuming_recover(device, caplog):
+    """The device stops answering for 200 ms while the stick is held: the command is zero at once (the
+    read's age counts from when it began), with one line, and live again when reads resume."""
+    device.reading = pressed()
+    assert not is_zero(device.operator_input())
+    device.stall = 0.2
+    with caplog.at_level(logging.INFO):
+        assert is_zero(device.operator_input()) and is_zero(device.operator_input())
+        device.stall = 0.0
+        assert not is_zero(device.operator_input())
+    assert len(warnings_of(caplog)) == 1 and "200 ms" in warnings_of(caplog)[0]
+    assert any("live again" in record.getMessage() for record in caplog.records)
+
+
+def test_no_successful_read_for_longer_than_stale_input_s_at_use(device, caplog):
+    device.reading = pressed()
+    device.operator_input()
+    device.clock.now += 0.099
+    assert device.input_live("use")
+    device.clock.now += 0.002  # 101 ms since the read began
+    with caplog.at_level(logging.WARNING):
+        assert not device.input_live("use") and not device.input_live("use")
+    assert len(warnings_of(caplog)) == 1 and "101 ms at use" in warnings_of(caplog)[0]
+    device.operator_input()
+    assert device.input_live("use")
+
+
+@pytest.mark.parametrize("failure", [None, OSError("read timed out"), RuntimeError("no such device")])
+def test_a_failed_read_is_zero_until_reads_resume(device, caplog, failure):
+    device.reading = failure
+    with caplog.at_level(logging.WARNING):
+        assert is_zero(device.operator_input()) and is_zero(device.operator_input())
+    (message,) = warnings_of(caplog)
+    assert "read failed" in message and "\n" not in message
+    assert not device.lost and not device.input_live("use")  # no successful read yet
+    device.reading = pressed()
+    assert not is_zero(device.operator_input())
+
+
+def test_a_lost_device_stays_zero_until_reconnected(device, caplog):
+    device.reading = DeviceLostError("unplugged")
+    with caplog.at_level(logging.WARNING):
+        assert is_zero(device.operator_input())
+        device.reading = pressed()  # a lost device is not read again
+        assert is_zero(device.operator_input()) and not device.input_live("use")
+    assert device.lost and len(warnings_of(caplog)) == 1 and "gone (unplugged)" in warnings_of(caplog)[0]
+    device.connect()
+    assert not device.lost and not is_zero(device.operator_input())
 
 
 def test_disconnected_device_is_zero(device):
-    device.reading = None  # the device reports it is gone
-    command = device.operator_input()
-    assert not command.latent.any() and not command.buttons.any()
-    device.reading = pressed(stamp=device.clock.now)
+    device.reading = pressed()
     device.disconnect()
-    assert not device.operator_input().latent.any()
+    assert is_zero(device.operator_input())
     assert device.get_action() == {"latent.0": 0.0, "latent.1": 0.0, "gripper": 0.0, "mode": 0.0, "done": 0.0}
 
 
@@ -96,7 +153,7 @@ def test_axis_mapping_deadband_and_scale():
 
 
 def test_env_needing_more_axes_than_mapped_is_an_error(device):
-    device.reading = pressed(stamp=device.clock.now)
+    device.reading = pressed()
     with pytest.raises(ValueError, match="axis_map"):
         device.operator_input(axes=3)
 
@@ -120,6 +177,8 @@ def test_bad_options_are_errors():
         LatentGamepadConfig(axis_map=[0, 1, 2])
     with pytest.raises(ValueError, match="deadband"):
         LatentGamepadConfig(deadband=1.0)
+    with pytest.raises(ValueError, match="stale_input_s"):
+        LatentGamepadConfig(stale_input_s=0.0)
 
 
 def test_actions_are_finite_and_within_limits():
@@ -190,9 +249,7 @@ def test_device_input_reaches_the_recorded_observation(cae_checkpoint, tmp_path,
 
         def _read(self) -> DeviceReading:
             self.reads += 1
-            return DeviceReading(
-                np.array([-0.7]), gripper=0.0, mode=False, done=self.reads > 5, stamp=clock()
-            )
+            return DeviceReading(np.array([-0.7]), gripper=0.0, mode=False, done=self.reads > 5)
 
     config = HumanDeviceConfig(axis_map=[0], invert=[True], deadband=0.0, scale=0.5, calibration_dir=tmp_path)
     monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: LiveDevice(config, clock))
@@ -203,3 +260,44 @@ def test_device_input_reaches_the_recorded_observation(cae_checkpoint, tmp_path,
     dataset = LeRobotDataset("local/teleop", root=result.dataset)
     latents = np.stack([dataset[i][OBS_LATENT].numpy() for i in range(len(dataset))])
     np.testing.assert_allclose(latents, 0.35, rtol=1e-6)
+
+
+def test_session_watchdog_zeroes_stale_input_and_recovers(cae_checkpoint, tmp_path, monkeypatch, caplog):
+    """The session checks the input's age when it uses it: a read that stalls 200 ms (read 4) and a loop
+    that stalls 200 ms after a read (read 7) each give one step with a zero stick and no button press in
+    the recorded observation and one line; the steps after them act on the stick again."""
+    clock = FakeClock()
+
+    class StallingDevice(FakeDevice):
+        reads = 0
+
+        def _read(self) -> DeviceReading:
+            self.reads += 1
+            self.stall = 0.2 if self.reads == 4 else 0.0
+            self.reading = DeviceReading(np.array([-0.7]), gripper=1.0, mode=False, done=self.reads > 9)
+            return super()._read()
+
+    config = HumanDeviceConfig(axis_map=[0], invert=[True], deadband=0.0, calibration_dir=tmp_path)
+    device = StallingDevice(config, clock)
+    monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: device)
+    act = DeviceOperator.act
+
+    def slow_after_read_7(self, view):
+        command = act(self, view)
+        clock.now += 0.2 if device.reads == 7 else 0.001
+        return command
+
+    monkeypatch.setattr(DeviceOperator, "act", slow_after_read_7)
+    cfg = session_config(cae_checkpoint, tmp_path / "stale", record=True, video=False, realtime=False)
+    cfg.teleop = LatentGamepadConfig(calibration_dir=tmp_path)
+    with caplog.at_level(logging.WARNING):
+        result = run_session(cfg)
+    assert result.steps == 9  # done at the 10th read (the reset's is the 1st)
+    dataset = LeRobotDataset("local/teleop", root=result.dataset)
+    latents = np.stack([dataset[i][OBS_LATENT].numpy().reshape(-1)[0] for i in range(len(dataset))])
+    grippers = np.stack([dataset[i][OBS_BUTTONS].numpy()[GRIPPER] for i in range(len(dataset))])
+    stale = np.isin(np.arange(9), [3, 6])  # step i acts on read i + 1 (the reset's is read 1)
+    np.testing.assert_allclose(latents[~stale], 0.7, rtol=1e-6)
+    assert not latents[stale].any() and not grippers[stale].any() and grippers[~stale].all()
+    messages = warnings_of(caplog)
+    assert len(messages) == 2 and "at read" in messages[0] and "at use" in messages[1]

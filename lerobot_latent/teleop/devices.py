@@ -7,12 +7,16 @@ and return what an env's operator returns (`OperatorInput`): stick axes in [-1, 
 
 Each raw reading goes through the same mapping (`map_axes`): pick and invert device axes (`axis_map`,
 `invert`), a deadband rescaled so the output is continuous (`deadband`), a gain (`scale`), then clipping.
-Safety: a disconnected device, or a reading older than `max_age_s` (100 ms by default), gives a zero stick
-and no button press; a device that disappears while connected (unplugged) also sets `lost`. A reading's
-age counts from when the device's state was read: pygame (SDL) and pynput hold a device's last state until
-it reports a change, so a stick held still is fresh input, not stale. A device that cannot be found stops
-`connect()` with `DeviceNotFoundError`, which names the alternatives (the other device,
-`--teleop.type=sim`).
+Safety, the input watchdog: the teleoperator records when its last successful device read began
+(`last_read_s`). A read that fails (returns `None` or raises), or no successful read for longer than
+`stale_input_s` (100 ms by default; a read that stalls counts from when it began), gives a zero stick and no
+button press, with one log line, until reads resume (`input_live`, which the session also checks when it
+uses the input). A device that goes away while connected (the gamepad's `JOYDEVICEREMOVED` or a drop in
+pygame's joystick count, the keyboard's listener gone) raises `DeviceLostError` from the read and sets
+`lost`: zero from then on, until reconnected. pygame (SDL) and pynput hold a device's last state until it
+reports a change, so a stick held still is live input: a still hand on a silent device cannot be told from
+a held stick, and the watchdog is on reads, not on changes. A device that cannot be found stops `connect()`
+with `DeviceNotFoundError`, which names the alternatives (the other device, `--teleop.type=sim`).
 
 `LatentDeviceConfig` is also the choice registry of `lerobot-latent-teleop --teleop.type=...`:
 `gamepad`, `keyboard` and `sim` (the env's own simulated operator).
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import abc
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -41,6 +46,10 @@ SIM_FLAG = "--teleop.type=sim"
 
 class DeviceNotFoundError(RuntimeError):
     """The requested input device is not available (not installed, not plugged in, no display)."""
+
+
+class DeviceLostError(RuntimeError):
+    """The device went away while connected (unplugged): raised by a read, it makes the device `lost`."""
 
 
 def missing_device_message(device: str, reason: str) -> str:
@@ -83,14 +92,12 @@ class DeviceReading:
         gripper: +1 close, -1 open, 0 no change.
         mode: The mode button is pressed.
         done: The done button is pressed.
-        stamp: Clock time (s) at which the device state was read.
     """
 
     axes: np.ndarray
     gripper: float
     mode: bool
     done: bool
-    stamp: float
 
 
 @dataclass(kw_only=True)
@@ -115,14 +122,15 @@ class HumanDeviceConfig(LatentDeviceConfig):
         invert: Negate stick axis i (same length as `axis_map`).
         deadband: Raw magnitudes below this give 0 (stick drift); the rest is rescaled from 0.
         scale: Gain applied after the deadband (the result is clipped to [-1, 1]).
-        max_age_s: A reading older than this (s) gives a zero stick and no button press.
+        stale_input_s: The input watchdog (s): with no successful device read for longer than this, the
+            command is a zero stick and no button press until reads resume.
     """
 
     axis_map: list[int] = field(default_factory=lambda: [0, 1])
     invert: list[bool] = field(default_factory=lambda: [False, False])
     deadband: float = 0.1
     scale: float = 1.0
-    max_age_s: float = 0.1
+    stale_input_s: float = 0.1
 
     def __post_init__(self):
         if len(self.invert) != len(self.axis_map) or not self.axis_map:
@@ -130,10 +138,10 @@ class HumanDeviceConfig(LatentDeviceConfig):
                 f"--teleop.invert needs one entry per --teleop.axis_map entry, got {self.invert} for "
                 f"{self.axis_map}."
             )
-        if not 0.0 <= self.deadband < 1.0 or self.scale <= 0.0 or self.max_age_s <= 0.0:
+        if not 0.0 <= self.deadband < 1.0 or self.scale <= 0.0 or not self.stale_input_s > 0.0:
             raise ValueError(
-                "--teleop.deadband must be in [0, 1), --teleop.scale and --teleop.max_age_s positive; got "
-                f"{self.deadband}, {self.scale}, {self.max_age_s}."
+                "--teleop.deadband must be in [0, 1), --teleop.scale and --teleop.stale_input_s positive; "
+                f"got {self.deadband}, {self.scale}, {self.stale_input_s}."
             )
 
 
@@ -202,9 +210,12 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
         super().__init__(config)
         self.config = config
         self.clock = clock
-        self._zeroed = False
-        #: The device disappeared while connected (a read found it gone); it stays lost until reconnected.
+        #: Clock time at which the last successful read began (`None` before the first).
+        self.last_read_s: float | None = None
+        #: The device went away while connected (a read raised `DeviceLostError`); lost until reconnected.
         self.lost = False
+        #: Why the input is zero now (one log line when the first reason starts, one when none is left).
+        self._zeroed: set[str] = set()
 
     @abc.abstractmethod
     def _connect_device(self) -> None:
@@ -212,7 +223,8 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
 
     @abc.abstractmethod
     def _read(self) -> DeviceReading | None:
-        """The device's current state, or `None` if it is disconnected."""
+        """The device's current state; `None` (or any exception) if this read failed, `DeviceLostError` if
+        the device is gone."""
 
     @abc.abstractmethod
     def _disconnect_device(self) -> None:
@@ -223,24 +235,68 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
         """Stick axes this device drives."""
         return len(self.config.axis_map)
 
+    def input_age(self) -> float:
+        """Seconds since the last successful read began (`inf` before the first one and once lost)."""
+        if self.lost or self.last_read_s is None:
+            return math.inf
+        return self.clock() - self.last_read_s
+
+    def input_live(self, where: str = "read") -> bool:
+        """The watchdog: whether the input may be acted on now (not lost, and the last successful read
+        began at most `stale_input_s` ago). `where` names the check: `read` right after a read (one that
+        stalled), `use` when the session uses the input (a loop that stalled)."""
+        age = self.input_age()
+        if age <= self.config.stale_input_s:
+            self._live(where)
+            return True
+        if not self.lost:
+            since = "yet" if math.isinf(age) else f"for {age * 1000:.0f} ms"
+            limit = f"--teleop.stale_input_s={self.config.stale_input_s}"
+            self._zero(where, f"no successful read {since} at {where} ({limit})")
+        return False
+
+    def _zero(self, reason: str, why: str) -> None:
+        """The input is zero for `reason`: log `why` (one line) if it was live until now."""
+        if not self._zeroed:
+            logging.warning(f"{self.name}: {why}; sending a zero stick and no button press.")
+        self._zeroed.add(reason)
+
+    def _live(self, reason: str) -> None:
+        """`reason` no longer holds: log one line if the input is live again."""
+        if reason in self._zeroed:
+            self._zeroed.discard(reason)
+            if not self._zeroed:
+                logging.info(f"{self.name}: input live again.")
+
     def operator_input(self, axes: int | None = None) -> OperatorInput:
-        """The input now, with `axes` stick axes (default all): zero if disconnected or stale."""
+        """The input now, with `axes` stick axes (default all): zero if the read fails or is stale, or the
+        device is lost or not connected (see the module docstring)."""
         axes = self.num_axes if axes is None else axes
         if axes > self.num_axes:
             raise ValueError(
                 f"The env needs {axes} stick axes but --teleop.axis_map maps {self.num_axes}: "
                 f"give {axes} entries (and as many in --teleop.invert)."
             )
-        reading = self._read() if self.is_connected else None
-        self.lost = self.lost or (reading is None and self.is_connected)
-        age = None if reading is None else self.clock() - reading.stamp
-        if reading is None or age > self.config.max_age_s:
-            if not self._zeroed:
-                why = "disconnected" if reading is None else f"input {age * 1000:.0f} ms old"
-                logging.warning(f"{self.name}: {why}; sending a zero stick and no button press.")
-            self._zeroed = True
+        if not self.is_connected or self.lost:
+            self._zero("connection", "not connected" if not self.lost else "the device is gone")
             return zero_input(axes)
-        self._zeroed = False
+        started = self.clock()
+        try:
+            reading = self._read()
+            failure = "the device returned no state"
+        except DeviceLostError as error:
+            self.lost = True
+            self._zero("connection", f"the device is gone ({error})")
+            return zero_input(axes)
+        except Exception as error:  # any failed read gives the zero command
+            reading, failure = None, f"{type(error).__name__}: {error}".splitlines()[0]
+        if reading is None:
+            self._zero("failure", f"a device read failed ({failure})")
+            return zero_input(axes)
+        self._live("failure")
+        self.last_read_s = started
+        if not self.input_live("read"):  # the read itself stalled
+            return zero_input(axes)
         latent = map_axes(
             reading.axes, self.config.axis_map, self.config.invert, self.config.deadband, self.config.scale
         )[:axes]
@@ -261,6 +317,8 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
     def connect(self, calibrate: bool = True) -> None:
         self._connect_device()
         self.lost = False
+        self.last_read_s = None
+        self._zeroed.clear()
 
     @property
     def is_calibrated(self) -> bool:
@@ -293,10 +351,12 @@ class LatentGamepadTeleop(LatentDeviceTeleop):
     def __init__(self, config: LatentGamepadConfig, clock: Callable[[], float] = time.monotonic):
         super().__init__(config, clock)
         self.controller = None
+        #: Joysticks pygame listed at the last read (fewer, unexplained by removal events, is an unplug).
+        self.joysticks = 0
 
     def _connect_device(self) -> None:
         try:
-            import pygame  # noqa: F401
+            import pygame
         except ImportError as error:
             raise DeviceNotFoundError(
                 missing_device_message("gamepad", "pygame is not installed (pip install pygame)")
@@ -309,33 +369,38 @@ class LatentGamepadTeleop(LatentDeviceTeleop):
             controller.stop()
             raise DeviceNotFoundError(missing_device_message("gamepad", "pygame detects no joystick"))
         self.controller = controller
+        self.joysticks = pygame.joystick.get_count()
 
     @property
     def is_connected(self) -> bool:
         return self.controller is not None
 
     def _read(self) -> DeviceReading | None:
+        """Pump pygame's events through LeRobot's `GamepadController.update()` and read the joystick. The
+        joystick's `JOYDEVICEREMOVED` event is an unplug; so is pygame's joystick count dropping by more than
+        the other joysticks' removal events say (an event taken by another pygame user)."""
         import pygame
 
-        try:
-            self.controller.update()
-            joystick = self.controller.joystick
-            if pygame.joystick.get_count() == 0 or not joystick.get_init():
-                return None
-            axes = np.array([joystick.get_axis(i) for i in range(joystick.get_numaxes())], dtype=np.float32)
-            cfg = self.config
-            gripper = float(joystick.get_button(cfg.close_button)) - float(
-                joystick.get_button(cfg.open_button)
-            )
-            return DeviceReading(
-                axes=axes,
-                gripper=gripper,
-                mode=bool(joystick.get_button(cfg.mode_button)),
-                done=bool(joystick.get_button(cfg.done_button)),
-                stamp=self.clock(),
-            )
-        except pygame.error:
+        joystick = self.controller.joystick
+        removed = [event.instance_id for event in pygame.event.get(pygame.JOYDEVICEREMOVED)]
+        if joystick.get_instance_id() in removed:
+            raise DeviceLostError("pygame reports the joystick removed")
+        count = pygame.joystick.get_count()
+        if count < self.joysticks - len(removed):
+            raise DeviceLostError(f"pygame lists {count} joystick(s), {self.joysticks} at the last read")
+        self.joysticks = count
+        self.controller.update()
+        if not joystick.get_init():
             return None
+        axes = np.array([joystick.get_axis(i) for i in range(joystick.get_numaxes())], dtype=np.float32)
+        cfg = self.config
+        gripper = float(joystick.get_button(cfg.close_button)) - float(joystick.get_button(cfg.open_button))
+        return DeviceReading(
+            axes=axes,
+            gripper=gripper,
+            mode=bool(joystick.get_button(cfg.mode_button)),
+            done=bool(joystick.get_button(cfg.done_button)),
+        )
 
     def _disconnect_device(self) -> None:
         if self.controller is not None:
@@ -370,9 +435,9 @@ class LatentKeyboardTeleop(LatentDeviceTeleop):
     def is_connected(self) -> bool:
         return self.keyboard is not None
 
-    def _read(self) -> DeviceReading | None:
+    def _read(self) -> DeviceReading:
         if not self.keyboard.is_connected:
-            return None
+            raise DeviceLostError("the keyboard listener stopped")
         pressed = set(self.keyboard.get_action())
         cfg = self.config
         axes = np.array([float(pos in pressed) - float(neg in pressed) for pos, neg in cfg.axis_keys])
@@ -381,7 +446,6 @@ class LatentKeyboardTeleop(LatentDeviceTeleop):
             gripper=float(cfg.close_key in pressed) - float(cfg.open_key in pressed),
             mode=cfg.mode_key in pressed,
             done=cfg.done_key in pressed,
-            stamp=self.clock(),
         )
 
     def _disconnect_device(self) -> None:

@@ -21,6 +21,12 @@ environment state, action, `observation.latent` and `observation.buttons`. Ctrl-
 the current step and leaves a finalized dataset with every episode so far (the interrupted one included)
 and the video; so does a device unplugged mid-session, after one step with its zero command.
 
+The input watchdog: before the policy acts on an observation, the session checks the device's input age
+(`LatentDeviceTeleop.input_live("use")`): if the last successful device read began more than
+`--teleop.stale_input_s` ago (a read that failed or stalled, or a loop slowed by rendering), the stick and
+buttons the policy sees, and the session records, are zero. With `--realtime` the commands are paced
+before they are sent, so the device is read right after each command, not a control period before use.
+
 `--display_data=true` logs each step to rerun as `lerobot-teleoperate --display_data=true` does (the
 entities are listed in `lerobot_latent.teleop.live_view`): to a spawned viewer, to a remote one
 (`--display_ip`, `--display_port`) or to an `.rrd` file (`--display_file`, open it with `rerun FILE`).
@@ -54,7 +60,7 @@ import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env
 from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
-from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT, operator_observation
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -287,6 +293,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     task = f"teleoperate {cfg.env.type}"
     rendering = cfg.video or cfg.display_data
     device_lost = False
+    sent = time.perf_counter()
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
     try:
         if cfg.display_data:
@@ -315,7 +322,8 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             gone = device is not None and device.lost
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
-                start = time.perf_counter()
+                if device is not None and not device.input_live("use"):
+                    observation = without_input(observation)
                 batch = preprocess_observation(observation)
                 batch = pre(env_pre(add_envs_task(env, batch)))
                 with torch.inference_mode():
@@ -328,6 +336,9 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     latent = calibrated_latent(policy, batch)
                     compress = cfg.display_compressed_images or remote_viewer
                     log_step(steps + episode_steps, observation, frame, action, latent, compress)
+                if realtime:  # pace the commands (the device is read in the step, right after this one)
+                    time.sleep(max(0.0, sent + 1.0 / cfg.env.fps - time.perf_counter()))
+                    sent = time.perf_counter()
                 observation, _, terminated, truncated, info = env.step(action[None])
                 # The step after the device went missing sent the zero command; the session ends there.
                 device_lost = gone
@@ -342,8 +353,6 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     frames.append(overlaid(cfg, frame, observation, policy))
                 if viewer and isinstance(cfg.env, RobosuiteTaskConfig):
                     env.envs[0].unwrapped.task_env.render()
-                if realtime:
-                    time.sleep(max(0.0, 1.0 / cfg.env.fps - (time.perf_counter() - start)))
             progress.close()
             steps += episode_steps
             successes.append(success)
@@ -372,6 +381,12 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
         video=video,
         dataset=None if dataset is None else cfg.output_dir / "dataset",
     )
+
+
+def without_input(observation: dict[str, Any]) -> dict[str, Any]:
+    """The batched observation with the operator's input zeroed (a zero stick and no button press)."""
+    zero = operator_observation(np.zeros_like(observation["latent"]), np.zeros_like(observation["buttons"]))
+    return {**observation, **zero}
 
 
 def overlaid(
