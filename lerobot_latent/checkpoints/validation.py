@@ -28,6 +28,7 @@ from lerobot_latent.foundations.checkpoint_files import (
     read_json,
     root_cause,
 )
+from lerobot_latent.foundations.policy_config import load_policy_config
 from lerobot_latent.foundations.processor_allowlist import (
     ensure_registered,
     processor_problems,
@@ -60,9 +61,10 @@ MAX_EPS = 1e-4
 
 
 def parse_policy_config(path: Path, cli_overrides: list[str] | None = None) -> PreTrainedConfig:
-    """`PreTrainedConfig.from_pretrained`, with the field's own error (naming the file) on bad values."""
+    """`load_policy_config` (LeRobot's `PreTrainedConfig.from_pretrained`), with the field's own error
+    (naming the file) on bad values."""
     try:
-        return PreTrainedConfig.from_pretrained(path, cli_overrides=cli_overrides or [])
+        return load_policy_config(path, cli_overrides=cli_overrides or [])
     except Exception as error:
         cause = root_cause(error)
         raise CheckpointError(path, [f"{path / CONFIG_NAME}: {cause}"]) from error

@@ -28,7 +28,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
@@ -36,6 +35,7 @@ from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import InputMissingError
 from lerobot_latent.foundations.operator_contract import TaskView
 from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, operator_observation
+from lerobot_latent.foundations.policy_config import load_policy_config
 
 #: The flag that names the interface checkpoint the oracle loads.
 INTERFACE_FLAG = "--env.operator.interface"
@@ -132,7 +132,7 @@ def load_interface(path: str | Path | None) -> tuple[Any, Any, Any]:
             "pretrained_model folder of the evaluated policy (the same folder as --policy.path)."
         )
     refuse_unsafe_processors(folder)
-    config = PreTrainedConfig.from_pretrained(folder)
+    config = load_policy_config(folder)
     config.device = "cpu"
     policy = get_policy_class(config.type).from_pretrained(folder, config=config).eval()
     if not hasattr(policy, "branch"):

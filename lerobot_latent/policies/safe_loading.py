@@ -10,6 +10,18 @@ from huggingface_hub.constants import SAFETENSORS_SINGLE_FILE
 from safetensors import safe_open
 
 from lerobot_latent.foundations.checkpoint_files import CheckpointError, refuse_unsafe_processors
+from lerobot_latent.foundations.policy_config import load_policy_config
+
+#: The Hub arguments of `PreTrainedPolicy.from_pretrained` that its config load takes too.
+HUB_ARGUMENTS = (
+    "force_download",
+    "resume_download",
+    "proxies",
+    "token",
+    "cache_dir",
+    "local_files_only",
+    "revision",
+)
 
 #: The safetensors header's name of each torch dtype.
 SAFETENSORS_DTYPES = {
@@ -29,7 +41,8 @@ SAFETENSORS_DTYPES = {
 class SafeLoadingPolicy:
     """Mixin for the project's policy classes (put it before `PreTrainedPolicy` in the bases).
 
-    LeRobot's CLIs load the policy before its processors, so checking the processor JSONs here stops
+    The config, when not given, is loaded by `load_policy_config` (LeRobot's own load leaks a temporary
+    file). LeRobot's CLIs load the policy before its processors, so checking the processor JSONs here stops
     `lerobot-eval` and `lerobot-record` on a checkpoint whose processor would import a class, or whose
     postprocessor lacks the safety step (see the README, "Loading shared checkpoints"). LeRobot copies
     the weights into the model's tensors, converting dtypes and skipping unknown or missing names
@@ -39,6 +52,9 @@ class SafeLoadingPolicy:
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, **kwargs):
         refuse_unsafe_processors(pretrained_name_or_path)
+        if kwargs.get("config") is None:  # LeRobot's own config load leaks a temporary file
+            hub = {key: kwargs[key] for key in HUB_ARGUMENTS if key in kwargs}
+            kwargs["config"] = load_policy_config(pretrained_name_or_path, **hub)
         policy = super().from_pretrained(pretrained_name_or_path, **kwargs)
         path = Path(pretrained_name_or_path)
         if path.is_dir():

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.envs.utils import close_envs
 from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -28,6 +27,7 @@ from lerobot.scripts.lerobot_eval import eval_policy_all
 
 from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.operator_contract import Operator
+from lerobot_latent.foundations.policy_config import load_policy_config
 from lerobot_latent.operators.env import EpisodeRecord
 from lerobot_latent.tasks.base import LatentTaskConfig
 
@@ -136,7 +136,7 @@ def run_condition(
     same condition, used instead of new ones; every participant's operator is stored back into it.
     """
     refuse_unsafe_processors(policy_path)
-    policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
+    policy_cfg = load_policy_config(policy_path)
     policy_cfg.pretrained_path = Path(policy_path)
     policy_cfg.device = "cpu"
     envs = make_env(env_cfg, n_envs=participants)

@@ -61,6 +61,7 @@ from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
 from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT, operator_observation
+from lerobot_latent.foundations.policy_config import load_policy_config
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -157,9 +158,7 @@ class TeleopConfig:
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
-            self.policy = PreTrainedConfig.from_pretrained(
-                policy_path, cli_overrides=parser.get_cli_overrides("policy")
-            )
+            self.policy = load_policy_config(policy_path, cli_overrides=parser.get_cli_overrides("policy"))
             self.policy.pretrained_path = Path(policy_path)
         if not isinstance(self.env, LatentTaskConfig):
             raise ValueError(f"--env.type must be a lerobot-latent task, got {self.env.type!r}.")
