@@ -280,7 +280,8 @@ def test_unplugged_mid_session_sends_zero_then_stops_and_saves(
     pad, cae_checkpoint, tmp_path, monkeypatch, caplog
 ):
     class UnpluggedAfter(LatentGamepadTeleop):
-        """The real gamepad path; the test unplugs the controller before the 7th read."""
+        """The real gamepad path; the test unplugs the controller before the 7th read (the env's read in
+        step 2: the reset's is read 1, then two per step, the session's and the env's)."""
 
         reads = 0
 
@@ -295,24 +296,24 @@ def test_unplugged_mid_session_sends_zero_then_stops_and_saves(
     cfg = session_config(cae_checkpoint, tmp_path / "unplugged", record=True, video=False, episodes=3)
     with caplog.at_level(logging.WARNING):
         result = run_session(cfg)
-    # Reads: the reset's, then one per step; the 7th (after step 6) finds no controller, step 7 acts on
-    # that zero input and the session stops there.
-    assert (result.episodes, result.steps) == (1, 7)
+    # Read 7 finds no controller; step 3 acts on the zero input and the session stops there.
+    assert (result.episodes, result.steps) == (1, 4)
     dataset = LeRobotDataset("local/teleop", root=result.dataset)
-    assert dataset.meta.total_episodes == 1 and dataset.meta.total_frames == 7
+    assert dataset.meta.total_episodes == 1 and dataset.meta.total_frames == 4
     latents = np.stack([dataset[i][OBS_LATENT].numpy() for i in range(len(dataset))])
-    np.testing.assert_allclose(latents[:6], 0.5, atol=1e-4)
-    assert latents[6] == 0.0 and not dataset[6][OBS_BUTTONS].numpy().any()
-    assert not dataset[6]["action"].numpy().any()  # the zero command
+    np.testing.assert_allclose(latents[:3], 0.5, atol=1e-4)
+    assert latents[3] == 0.0 and not dataset[3][OBS_BUTTONS].numpy().any()
+    assert not dataset[3]["action"].numpy().any()  # the zero command
     # One line from the device (the zero command), one from the session (it stops, the recording saved).
     unplugged, stopped = (rec.getMessage() for rec in caplog.records if rec.levelno >= logging.WARNING)
     assert "the device is gone (pygame reports the joystick removed)" in unplugged
     assert "the session stops" in stopped and "\n" not in unplugged + stopped
 
 
-def test_a_session_zeroes_the_steps_after_a_stalled_read(pad, cae_checkpoint, tmp_path, monkeypatch, caplog):
-    """The stick is held through a session whose 5th read stalls for 200 ms (fake clock): the step acting
-    on that read records a zero stick and command-free buttons, the steps around it the stick."""
+def test_a_session_zeroes_the_step_of_a_stalled_read(pad, cae_checkpoint, tmp_path, monkeypatch, caplog):
+    """The stick is held through a session whose 10th read (the session's read before step 4: the reset's
+    is read 1, then two per step) stalls for 200 ms (fake clock): step 4 records a zero stick and no button
+    press, the steps around it the stick."""
     clock = FakeClock()
 
     class StallsOnce(LatentGamepadTeleop):
@@ -320,7 +321,7 @@ def test_a_session_zeroes_the_steps_after_a_stalled_read(pad, cae_checkpoint, tm
 
         def _read(self):
             self.reads += 1
-            clock.now += 0.2 if self.reads == 5 else 0.01
+            clock.now += 0.2 if self.reads == 10 else 0.01
             return super()._read()
 
     monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: StallsOnce(cfg, clock))
@@ -333,7 +334,7 @@ def test_a_session_zeroes_the_steps_after_a_stalled_read(pad, cae_checkpoint, tm
     dataset = LeRobotDataset("local/teleop", root=result.dataset)
     latents = np.stack([dataset[i][OBS_LATENT].numpy() for i in range(len(dataset))])
     buttons = np.stack([dataset[i][OBS_BUTTONS].numpy() for i in range(len(dataset))])
-    stale = np.arange(20) == 4  # step i acts on read i + 1 (the reset's is read 1)
+    stale = np.arange(20) == 4
     np.testing.assert_allclose(latents[~stale], 0.5, atol=1e-4)  # planar Sine: one stick axis
     assert not latents[stale].any() and not buttons[stale].any()
     assert (buttons[~stale, 0] == 1.0).all()

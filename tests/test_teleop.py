@@ -84,7 +84,7 @@ def test_a_read_within_stale_input_s_passes(device):
     command = device.operator_input()
     np.testing.assert_allclose(command.latent, [0.8, -0.5], rtol=1e-6)
     assert command.buttons[GRIPPER] == 1.0 and command.buttons[MODE] == 1.0 and command.buttons[DONE] == 1.0
-    assert device.input_age() == pytest.approx(0.05) and device.input_live("use")
+    assert device.input_age() == pytest.approx(0.05) and device.input_live()
 
 
 def test_a_stalled_read_is_zero_once_and_reads_resuming_recover(device, caplog):
@@ -101,17 +101,17 @@ def test_a_stalled_read_is_zero_once_and_reads_resuming_recover(device, caplog):
     assert any("live again" in record.getMessage() for record in caplog.records)
 
 
-def test_no_successful_read_for_longer_than_stale_input_s_at_use(device, caplog):
+def test_input_is_not_live_once_the_last_read_is_older_than_stale_input_s(device, caplog):
     device.reading = pressed()
     device.operator_input()
     device.clock.now += 0.099
-    assert device.input_live("use")
+    assert device.input_live()
     device.clock.now += 0.002  # 101 ms since the read began
     with caplog.at_level(logging.WARNING):
-        assert not device.input_live("use") and not device.input_live("use")
-    assert len(warnings_of(caplog)) == 1 and "101 ms at use" in warnings_of(caplog)[0]
+        assert not device.input_live() and not device.input_live()
+    assert len(warnings_of(caplog)) == 1 and "no successful read for 101 ms" in warnings_of(caplog)[0]
     device.operator_input()
-    assert device.input_live("use")
+    assert device.input_live()
 
 
 @pytest.mark.parametrize("failure", [None, OSError("read timed out"), RuntimeError("no such device")])
@@ -121,7 +121,7 @@ def test_a_failed_read_is_zero_until_reads_resume(device, caplog, failure):
         assert is_zero(device.operator_input()) and is_zero(device.operator_input())
     (message,) = warnings_of(caplog)
     assert "read failed" in message and "\n" not in message
-    assert not device.lost and not device.input_live("use")  # no successful read yet
+    assert not device.lost and not device.input_live()  # no successful read yet
     device.reading = pressed()
     assert not is_zero(device.operator_input())
 
@@ -131,7 +131,7 @@ def test_a_lost_device_stays_zero_until_reconnected(device, caplog):
     with caplog.at_level(logging.WARNING):
         assert is_zero(device.operator_input())
         device.reading = pressed()  # a lost device is not read again
-        assert is_zero(device.operator_input()) and not device.input_live("use")
+        assert is_zero(device.operator_input()) and not device.input_live()
     assert device.lost and len(warnings_of(caplog)) == 1 and "gone (unplugged)" in warnings_of(caplog)[0]
     device.connect()
     assert not device.lost and not is_zero(device.operator_input())
@@ -249,23 +249,26 @@ def test_device_input_reaches_the_recorded_observation(cae_checkpoint, tmp_path,
 
         def _read(self) -> DeviceReading:
             self.reads += 1
-            return DeviceReading(np.array([-0.7]), gripper=0.0, mode=False, done=self.reads > 5)
+            return DeviceReading(np.array([-0.7]), gripper=0.0, mode=False, done=self.reads > 10)
 
     config = HumanDeviceConfig(axis_map=[0], invert=[True], deadband=0.0, scale=0.5, calibration_dir=tmp_path)
     monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: LiveDevice(config, clock))
     cfg = session_config(cae_checkpoint, tmp_path / "device", record=True, video=False, realtime=False)
     cfg.teleop = LatentGamepadConfig(calibration_dir=tmp_path)
     result = run_session(cfg)
-    assert result.steps == 5  # done pressed at the 6th reading (the reset's is the 1st)
+    # Reads: the reset's, then two per step (the session's before the policy acts, the env's in the step);
+    # done from the 11th, the env's read of step 4.
+    assert result.steps == 5
     dataset = LeRobotDataset("local/teleop", root=result.dataset)
     latents = np.stack([dataset[i][OBS_LATENT].numpy() for i in range(len(dataset))])
     np.testing.assert_allclose(latents, 0.35, rtol=1e-6)
 
 
-def test_session_watchdog_zeroes_stale_input_and_recovers(cae_checkpoint, tmp_path, monkeypatch, caplog):
-    """The session checks the input's age when it uses it: a read that stalls 200 ms (read 4) and a loop
-    that stalls 200 ms after a read (read 7) each give one step with a zero stick and no button press in
-    the recorded observation and one line; the steps after them act on the stick again."""
+def test_session_reads_before_acting_and_zeroes_a_stalled_read(cae_checkpoint, tmp_path, monkeypatch, caplog):
+    """Reads: the reset's (1), then per step i the session's right before the policy acts (2i + 2) and the
+    env's in the step (2i + 3). The session's read of step 3 stalls 200 ms: that step records a zero stick
+    and no button press, with one line, and the next acts on the stick again. A 200 ms pause after the
+    env's read of step 5 (a slow render) does not matter: the session reads again before acting."""
     clock = FakeClock()
 
     class StallingDevice(FakeDevice):
@@ -273,8 +276,8 @@ def test_session_watchdog_zeroes_stale_input_and_recovers(cae_checkpoint, tmp_pa
 
         def _read(self) -> DeviceReading:
             self.reads += 1
-            self.stall = 0.2 if self.reads == 4 else 0.0
-            self.reading = DeviceReading(np.array([-0.7]), gripper=1.0, mode=False, done=self.reads > 9)
+            self.stall = 0.2 if self.reads == 8 else 0.0
+            self.reading = DeviceReading(np.array([-0.7]), gripper=1.0, mode=False, done=self.reads >= 19)
             return super()._read()
 
     config = HumanDeviceConfig(axis_map=[0], invert=[True], deadband=0.0, calibration_dir=tmp_path)
@@ -282,22 +285,22 @@ def test_session_watchdog_zeroes_stale_input_and_recovers(cae_checkpoint, tmp_pa
     monkeypatch.setattr("lerobot_latent.teleop.session.make_device", lambda cfg: device)
     act = DeviceOperator.act
 
-    def slow_after_read_7(self, view):
+    def slow_after_read_13(self, view):
         command = act(self, view)
-        clock.now += 0.2 if device.reads == 7 else 0.001
+        clock.now += 0.2 if device.reads == 13 else 0.001
         return command
 
-    monkeypatch.setattr(DeviceOperator, "act", slow_after_read_7)
+    monkeypatch.setattr(DeviceOperator, "act", slow_after_read_13)
     cfg = session_config(cae_checkpoint, tmp_path / "stale", record=True, video=False, realtime=False)
     cfg.teleop = LatentGamepadConfig(calibration_dir=tmp_path)
     with caplog.at_level(logging.WARNING):
         result = run_session(cfg)
-    assert result.steps == 9  # done at the 10th read (the reset's is the 1st)
+    assert result.steps == 9  # done at read 19, the env's read of step 8
     dataset = LeRobotDataset("local/teleop", root=result.dataset)
     latents = np.stack([dataset[i][OBS_LATENT].numpy().reshape(-1)[0] for i in range(len(dataset))])
     grippers = np.stack([dataset[i][OBS_BUTTONS].numpy()[GRIPPER] for i in range(len(dataset))])
-    stale = np.isin(np.arange(9), [3, 6])  # step i acts on read i + 1 (the reset's is read 1)
+    stale = np.arange(9) == 3
     np.testing.assert_allclose(latents[~stale], 0.7, rtol=1e-6)
     assert not latents[stale].any() and not grippers[stale].any() and grippers[~stale].all()
-    messages = warnings_of(caplog)
-    assert len(messages) == 2 and "at read" in messages[0] and "at use" in messages[1]
+    (message,) = warnings_of(caplog)
+    assert "no successful read for 200 ms" in message

@@ -10,13 +10,14 @@ Each raw reading goes through the same mapping (`map_axes`): pick and invert dev
 Safety, the input watchdog: the teleoperator records when its last successful device read began
 (`last_read_s`). A read that fails (returns `None` or raises), or no successful read for longer than
 `stale_input_s` (100 ms by default; a read that stalls counts from when it began), gives a zero stick and no
-button press, with one log line, until reads resume (`input_live`, which the session also checks when it
-uses the input). A device that goes away while connected (the gamepad's `JOYDEVICEREMOVED` or a drop in
-pygame's joystick count, the keyboard's listener gone) raises `DeviceLostError` from the read and sets
-`lost`: zero from then on, until reconnected. pygame (SDL) and pynput hold a device's last state until it
-reports a change, so a stick held still is live input: a still hand on a silent device cannot be told from
-a held stick, and the watchdog is on reads, not on changes. A device that cannot be found stops `connect()`
-with `DeviceNotFoundError`, which names the alternatives (the other device, `--teleop.type=sim`).
+button press, with one log line, until reads resume (`input_live`; `lerobot-latent-teleop` reads the device
+right before the policy acts). A device that goes away while connected (the gamepad's `JOYDEVICEREMOVED` or
+a drop in pygame's joystick count, the keyboard's listener gone) raises `DeviceLostError` from the read and
+sets `lost`: zero from then on, until reconnected. pygame (SDL) and pynput hold a device's last state until
+it reports a change, so a stick held still is live input: a still hand on a silent device cannot be told
+from a held stick, and the watchdog is on reads, not on changes. A device that cannot be found stops
+`connect()` with `DeviceNotFoundError`, which names the alternatives (the other device,
+`--teleop.type=sim`).
 
 `LatentDeviceConfig` is also the choice registry of `lerobot-latent-teleop --teleop.type=...`:
 `gamepad`, `keyboard` and `sim` (the env's own simulated operator).
@@ -241,18 +242,18 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
             return math.inf
         return self.clock() - self.last_read_s
 
-    def input_live(self, where: str = "read") -> bool:
+    def input_live(self) -> bool:
         """The watchdog: whether the input may be acted on now (not lost, and the last successful read
-        began at most `stale_input_s` ago). `where` names the check: `read` right after a read (one that
-        stalled), `use` when the session uses the input (a loop that stalled)."""
+        began at most `stale_input_s` ago; `operator_input` checks it after each read)."""
         age = self.input_age()
         if age <= self.config.stale_input_s:
-            self._live(where)
+            self._live("stale")
             return True
         if not self.lost:
             since = "yet" if math.isinf(age) else f"for {age * 1000:.0f} ms"
-            limit = f"--teleop.stale_input_s={self.config.stale_input_s}"
-            self._zero(where, f"no successful read {since} at {where} ({limit})")
+            self._zero(
+                "stale", f"no successful read {since} (--teleop.stale_input_s={self.config.stale_input_s})"
+            )
         return False
 
     def _zero(self, reason: str, why: str) -> None:
@@ -295,7 +296,7 @@ class LatentDeviceTeleop(Teleoperator, abc.ABC):
             return zero_input(axes)
         self._live("failure")
         self.last_read_s = started
-        if not self.input_live("read"):  # the read itself stalled
+        if not self.input_live():  # the read itself stalled
             return zero_input(axes)
         latent = map_axes(
             reading.axes, self.config.axis_map, self.config.invert, self.config.deadband, self.config.scale

@@ -21,11 +21,11 @@ environment state, action, `observation.latent` and `observation.buttons`. Ctrl-
 the current step and leaves a finalized dataset with every episode so far (the interrupted one included)
 and the video; so does a device unplugged mid-session, after one step with its zero command.
 
-The input watchdog: before the policy acts on an observation, the session checks the device's input age
-(`LatentDeviceTeleop.input_live("use")`): if the last successful device read began more than
-`--teleop.stale_input_s` ago (a read that failed or stalled, or a loop slowed by rendering), the stick and
-buttons the policy sees, and the session records, are zero. With `--realtime` the commands are paced
-before they are sent, so the device is read right after each command, not a control period before use.
+The input watchdog: the session reads the device right before the policy acts on an observation (not
+before the step's render or a realtime pause; the env's own read in the step gives its done button), so the
+input is as fresh as the device. A read that fails or raises, or no successful read within
+`--teleop.stale_input_s` (a read that stalled), makes the stick and buttons the policy sees, and the
+session records, zero (`LatentDeviceTeleop.operator_input`).
 
 `--display_data=true` logs each step to rerun as `lerobot-teleoperate --display_data=true` does (the
 entities are listed in `lerobot_latent.teleop.live_view`): to a spawned viewer, to a remote one
@@ -292,7 +292,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     task = f"teleoperate {cfg.env.type}"
     rendering = cfg.video or cfg.display_data
     device_lost = False
-    sent = time.perf_counter()
+    paced = time.perf_counter()
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
     try:
         if cfg.display_data:
@@ -318,11 +318,15 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             if cfg.video:
                 frames.append(overlaid(cfg, frame, observation, policy))
             done, success, episode_steps = False, False, 0
-            gone = device is not None and device.lost
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
-                if device is not None and not device.input_live("use"):
-                    observation = without_input(observation)
+                if realtime:  # pace the steps first: the device is read after the pause
+                    time.sleep(max(0.0, paced + 1.0 / cfg.env.fps - time.perf_counter()))
+                    paced = time.perf_counter()
+                if device is not None:  # the input right before the policy acts (see the module docstring)
+                    command = device.operator_input(observation["latent"].shape[-1])
+                    observation = with_input(observation, command)
+                device_lost = device is not None and device.lost
                 batch = preprocess_observation(observation)
                 batch = pre(env_pre(add_envs_task(env, batch)))
                 with torch.inference_mode():
@@ -335,13 +339,8 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     latent = calibrated_latent(policy, batch)
                     compress = cfg.display_compressed_images or remote_viewer
                     log_step(steps + episode_steps, observation, frame, action, latent, compress)
-                if realtime:  # pace the commands (the device is read in the step, right after this one)
-                    time.sleep(max(0.0, sent + 1.0 / cfg.env.fps - time.perf_counter()))
-                    sent = time.perf_counter()
                 observation, _, terminated, truncated, info = env.step(action[None])
-                # The step after the device went missing sent the zero command; the session ends there.
-                device_lost = gone
-                gone = device is not None and device.lost
+                # A lost device gave this step's zero command; the session ends with it.
                 ended = bool(terminated[0] or truncated[0])
                 success = bool(info["final_info"]["is_success"][0]) if ended else bool(info["is_success"][0])
                 done = ended or device_lost
@@ -382,10 +381,9 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     )
 
 
-def without_input(observation: dict[str, Any]) -> dict[str, Any]:
-    """The batched observation with the operator's input zeroed (a zero stick and no button press)."""
-    zero = operator_observation(np.zeros_like(observation["latent"]), np.zeros_like(observation["buttons"]))
-    return {**observation, **zero}
+def with_input(observation: dict[str, Any], command: OperatorInput) -> dict[str, Any]:
+    """The batched (one env) observation with `command` as the operator's input."""
+    return {**observation, **operator_observation(command.latent[None], command.buttons[None])}
 
 
 def overlaid(
