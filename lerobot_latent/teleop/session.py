@@ -21,6 +21,12 @@ environment state, action, `observation.latent` and `observation.buttons`. Ctrl-
 the current step and leaves a finalized dataset with every episode so far (the interrupted one included)
 and the video; so does a device unplugged mid-session, after one step with its zero command.
 
+The input watchdog: the session reads the device right before the policy acts on an observation (not
+before the step's render or a realtime pause; the env's own read in the step gives its done button), so the
+input is as fresh as the device. A read that fails or raises, or no successful read within
+`--teleop.stale_input_s` (a read that stalled), makes the stick and buttons the policy sees, and the
+session records, zero (`LatentDeviceTeleop.operator_input`).
+
 `--display_data=true` logs each step to rerun as `lerobot-teleoperate --display_data=true` does (the
 entities are listed in `lerobot_latent.teleop.live_view`): to a spawned viewer, to a remote one
 (`--display_ip`, `--display_port`) or to an `.rrd` file (`--display_file`, open it with `rerun FILE`).
@@ -54,7 +60,8 @@ import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env
 from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
-from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT, operator_observation
+from lerobot_latent.foundations.policy_config import load_policy_config
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -151,9 +158,7 @@ class TeleopConfig:
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
-            self.policy = PreTrainedConfig.from_pretrained(
-                policy_path, cli_overrides=parser.get_cli_overrides("policy")
-            )
+            self.policy = load_policy_config(policy_path, cli_overrides=parser.get_cli_overrides("policy"))
             self.policy.pretrained_path = Path(policy_path)
         if not isinstance(self.env, LatentTaskConfig):
             raise ValueError(f"--env.type must be a lerobot-latent task, got {self.env.type!r}.")
@@ -287,6 +292,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     task = f"teleoperate {cfg.env.type}"
     rendering = cfg.video or cfg.display_data
     device_lost = False
+    paced = time.perf_counter()
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
     try:
         if cfg.display_data:
@@ -312,10 +318,15 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             if cfg.video:
                 frames.append(overlaid(cfg, frame, observation, policy))
             done, success, episode_steps = False, False, 0
-            gone = device is not None and device.lost
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
-                start = time.perf_counter()
+                if realtime:  # pace the steps first: the device is read after the pause
+                    time.sleep(max(0.0, paced + 1.0 / cfg.env.fps - time.perf_counter()))
+                    paced = time.perf_counter()
+                if device is not None:  # the input right before the policy acts (see the module docstring)
+                    command = device.operator_input(observation["latent"].shape[-1])
+                    observation = with_input(observation, command)
+                device_lost = device is not None and device.lost
                 batch = preprocess_observation(observation)
                 batch = pre(env_pre(add_envs_task(env, batch)))
                 with torch.inference_mode():
@@ -329,9 +340,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     compress = cfg.display_compressed_images or remote_viewer
                     log_step(steps + episode_steps, observation, frame, action, latent, compress)
                 observation, _, terminated, truncated, info = env.step(action[None])
-                # The step after the device went missing sent the zero command; the session ends there.
-                device_lost = gone
-                gone = device is not None and device.lost
+                # A lost device gave this step's zero command; the session ends with it.
                 ended = bool(terminated[0] or truncated[0])
                 success = bool(info["final_info"]["is_success"][0]) if ended else bool(info["is_success"][0])
                 done = ended or device_lost
@@ -342,8 +351,6 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     frames.append(overlaid(cfg, frame, observation, policy))
                 if viewer and isinstance(cfg.env, RobosuiteTaskConfig):
                     env.envs[0].unwrapped.task_env.render()
-                if realtime:
-                    time.sleep(max(0.0, 1.0 / cfg.env.fps - (time.perf_counter() - start)))
             progress.close()
             steps += episode_steps
             successes.append(success)
@@ -372,6 +379,11 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
         video=video,
         dataset=None if dataset is None else cfg.output_dir / "dataset",
     )
+
+
+def with_input(observation: dict[str, Any], command: OperatorInput) -> dict[str, Any]:
+    """The batched (one env) observation with `command` as the operator's input."""
+    return {**observation, **operator_observation(command.latent[None], command.buttons[None])}
 
 
 def overlaid(
