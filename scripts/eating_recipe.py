@@ -8,11 +8,16 @@ pressed and reached the morsel, each with its 95% Wilson interval, and the mean 
 
 Recipes: `today` (the demonstrations as recorded), `relabel` (noisy-state relabeling,
 `--relabel_copies`, `--relabel_sigma`, `--relabel_horizon`), `coverage` (a second dataset, recorded from
-perturbed starts with DART-style noise: `--start_noise`, `--dart_noise`) and `coverage_relabel` (both).
+perturbed starts with DART-style noise: `--start_noise`, `--dart_noise`), `coverage_relabel` (both),
+`harmonic` (the HARMONIC-style dataset, the paper's own protocol: the kept trials of a separate simulated
+population, participants `--harmonic_seed` ... (2000 ...), using the four shared-autonomy levels,
+`lerobot_latent.studies.harmonic`) and `harmonic_relabel` (that dataset with relabeling).
 Operators: `rational` (the learning operator), `expert` (the population expert) and `noise_free` (the
 deterministic noise-free expert).
 
     PYTHONPATH=. python scripts/eating_recipe.py --output_dir=outputs/eating_recipe --seed=1000
+    PYTHONPATH=. python scripts/eating_recipe.py --output_dir=outputs/eating_harmonic --seed=1000 \
+        --recipes=harmonic,harmonic_relabel
 """
 
 from __future__ import annotations
@@ -39,7 +44,14 @@ from lerobot_latent.operators.configuration_rational import (  # noqa: E402
 )
 from lerobot_latent.runtime.decoder import LatentDecoder  # noqa: E402
 from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint  # noqa: E402
-from lerobot_latent.studies.eating import EatingSettings, condition_operator, feed_env_config  # noqa: E402
+from lerobot_latent.studies.eating import (  # noqa: E402
+    EatingSettings,
+    assist_checkpoints,
+    condition_operator,
+    feed_env_config,
+    harmonic_demonstrations,
+)
+from lerobot_latent.studies.harmonic import HarmonicSettings  # noqa: E402
 from lerobot_latent.studies.rollouts import run_condition  # noqa: E402
 from lerobot_latent.studies.statistics import rate_cell, success_interval  # noqa: E402
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
@@ -47,7 +59,7 @@ from lerobot_latent.training.data import load_columns  # noqa: E402
 from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 
-RECIPES = ("today", "relabel", "coverage", "coverage_relabel")
+RECIPES = ("today", "relabel", "coverage", "coverage_relabel", "harmonic", "harmonic_relabel")
 OPERATORS = {
     "rational": lambda: RationalOperatorConfig(),
     "expert": lambda: ExpertOperatorConfig(),
@@ -88,8 +100,24 @@ def main() -> None:
     parser.add_argument("--relabel_horizon", type=int, default=5)
     parser.add_argument("--start_noise", type=float, default=0.05, help="coverage data: start noise, rad")
     parser.add_argument("--dart_noise", type=float, default=0.03, help="coverage data: DART noise, rad/s")
+    parser.add_argument("--harmonic_seed", type=int, default=2000, help="HARMONIC data: first participant")
+    parser.add_argument(
+        "--harmonic_participants", type=int, default=2, help="HARMONIC data: 2 × 4 levels × 5 = 40 trials"
+    )
+    parser.add_argument("--harmonic_familiarization", type=int, default=3)
+    parser.add_argument("--harmonic_trials", type=int, default=5)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    harmonic = HarmonicSettings(
+        args.harmonic_seed, args.harmonic_participants, args.harmonic_familiarization, args.harmonic_trials
+    )
+    try:
+        harmonic.validate("harmonic")
+        harmonic.check_disjoint(
+            range(args.seed, args.seed + args.participants), "harmonic", "the validation population"
+        )
+    except ValueError as error:
+        parser.error(str(error).replace("--harmonic.", "--harmonic_"))
     for name in args.operators.split(","):
         if name not in OPERATORS:
             parser.error(f"--operators: unknown operator {name!r}; use some of {', '.join(OPERATORS)}")
@@ -102,15 +130,20 @@ def main() -> None:
     rows, results = [], {"args": {k: str(v) for k, v in vars(args).items()}, "cells": {}}
     for recipe in recipes:
         coverage = recipe.startswith("coverage")
-        dataset = record_demonstrations(
-            args.output_dir,
-            "robosuite_feed_coverage" if coverage else "robosuite_feed",
-            RobosuiteFeedConfig(start_noise=args.start_noise if coverage else 0.0),
-            args.demonstrations,
-            args.seed,
-            args.workers,
-            dart_noise=args.dart_noise if coverage else 0.0,
-        )
+        if recipe.startswith("harmonic"):
+            checkpoints = assist_checkpoints(args.output_dir, RationalOperatorConfig())
+            time_limit_s = EatingSettings().time_limit_s
+            dataset = harmonic_demonstrations(args.output_dir, checkpoints, harmonic, time_limit_s)
+        else:
+            dataset = record_demonstrations(
+                args.output_dir,
+                "robosuite_feed_coverage" if coverage else "robosuite_feed",
+                RobosuiteFeedConfig(start_noise=args.start_noise if coverage else 0.0),
+                args.demonstrations,
+                args.seed,
+                args.workers,
+                dart_noise=args.dart_noise if coverage else 0.0,
+            )
         path = train_cvae(dataset, recipe, args, args.output_dir / "models" / recipe)
         for name in args.operators.split(","):
             operator = condition_operator(OPERATORS[name](), path)

@@ -102,6 +102,11 @@ class EpisodeRecord:
         end_effector: End-effector position per observation, `(T + 1, k)`.
         robot_state: The robot's state per observation (`agent_pos`: what the policy is conditioned on),
             `(T + 1, d)`; empty for tasks whose observation has no `agent_pos`.
+        environment_state: The task's `environment_state` per observation, `(T + 1, e)`; empty for tasks
+            without one.
+        actions: The action the task was given at each step, `(T, action_dim)`: with `robot_state` and
+            `environment_state`, the trial as a demonstration (`studies.harmonic`).
+        task: The task's instruction at the reset (`info["task"]`; empty if it gives none).
         success: `info["is_success"]` per observation.
         done_pressed: Whether the episode ended by the done button.
         metrics: The task's own scalar `info` entries at the latest observation (e.g. Grasp's
@@ -118,6 +123,9 @@ class EpisodeRecord:
     buttons: list[np.ndarray] = field(default_factory=list)
     end_effector: list[np.ndarray] = field(default_factory=list)
     robot_state: list[np.ndarray] = field(default_factory=list)
+    environment_state: list[np.ndarray] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)
+    task: str = ""
     success: list[bool] = field(default_factory=list)
     done_pressed: bool = False
     metrics: dict[str, float] = field(default_factory=dict)
@@ -216,12 +224,17 @@ class OperatorEnv(gym.Wrapper):
         self.operator.reset(self._operator_rng)
         if self.oracle is not None:
             self.oracle.reset()
-        self.episodes.append(EpisodeRecord(participant=self.participant, seed=seed, goal=self._goal))
+        self.episodes.append(
+            EpisodeRecord(
+                participant=self.participant, seed=seed, goal=self._goal, task=str(info.get("task", ""))
+            )
+        )
         observation, info, done = self._operate(observation, info)
         self._done_pending = done
         return observation, info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        self.episodes[-1].actions.append(np.array(action, dtype=np.float32))
         observation, reward, terminated, truncated, info = self.env.step(action)
         observation, info, done = self._operate(observation, info)
         done, self._done_pending = done or self._done_pending, False
@@ -253,6 +266,8 @@ class OperatorEnv(gym.Wrapper):
         record.end_effector.append(end_effector)
         if "agent_pos" in observation:
             record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
+        if "environment_state" in observation:
+            record.environment_state.append(np.array(observation["environment_state"], dtype=np.float32))
         record.success.append(info["is_success"])
         record.metrics = metrics
         for key, value in metrics.items():

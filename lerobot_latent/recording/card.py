@@ -42,12 +42,20 @@ def feature_table(info: dict) -> str:
     return "\n".join([*items, "", "| feature | index | name | unit |", "|---|---|---|---|", *rows])
 
 
-def dataset_description(meta: LeRobotDatasetMetadata, env_type: str) -> str:
-    """The card's description: what was recorded, by whom, and what every feature holds, with units."""
+def scripted_origin(env_type: str) -> str:
+    """The card's first sentence for a recording of a task's scripted demonstrator."""
+    return (
+        f"Scripted demonstrations of the `{env_type}` task of lerobot-latent (a LeRobot policy plugin), "
+        "recorded with `lerobot-latent-record` for learning latent actions (Losey et al., ICRA 2020)."
+    )
+
+
+def dataset_description(meta: LeRobotDatasetMetadata, env_type: str, origin: str | None = None) -> str:
+    """The card's description: what was recorded, by whom (`origin`, by default the scripted
+    demonstrator's), and what every feature holds, with units."""
     info = meta.info
     text = (
-        f"Scripted demonstrations of the `{env_type}` task of lerobot-latent (a LeRobot policy plugin), "
-        "recorded with `lerobot-latent-record` for learning latent actions (Losey et al., ICRA 2020).\n\n"
+        f"{origin or scripted_origin(env_type)}\n\n"
         f"- {info['total_episodes']} successful episodes, {info['total_frames']} frames at {info['fps']} Hz "
         f"({info['total_frames'] / info['fps']:.0f} s of demonstration), robot `{meta.robot_type}`.\n"
         "- Every frame stores the task string and the `goal` of its own step: a demonstrator that changes "
@@ -67,22 +75,22 @@ def dataset_description(meta: LeRobotDatasetMetadata, env_type: str) -> str:
     return text
 
 
-def dataset_card(meta: LeRobotDatasetMetadata, env_type: str) -> DatasetCard:
-    """LeRobot's dataset card with our description, the paper and its citation."""
+def dataset_card(meta: LeRobotDatasetMetadata, env_type: str, origin: str | None = None) -> DatasetCard:
+    """LeRobot's dataset card with our description (`dataset_description`), the paper and its citation."""
     return create_lerobot_dataset_card(
         tags=["lerobot-latent", env_type],
         dataset_info=meta.info,
         license="apache-2.0",
         repo_id=meta.repo_id,
-        dataset_description=dataset_description(meta, env_type),
+        dataset_description=dataset_description(meta, env_type, origin),
         paper=PAPER,
         citation_bibtex=CITATION,
     )
 
 
-def write_card(meta: LeRobotDatasetMetadata, env_type: str) -> Path:
+def write_card(meta: LeRobotDatasetMetadata, env_type: str, origin: str | None = None) -> Path:
     """Write the dataset card into the local root (`README.md`), so that a folder shared by any means
-    describes itself."""
+    describes itself; `origin` says what was recorded (`dataset_description`)."""
     path = Path(meta.root) / "README.md"
-    dataset_card(meta, env_type).save(path)
+    dataset_card(meta, env_type, origin).save(path)
     return path

@@ -1,27 +1,31 @@
 """The eating study (paper §VI-A, HARMONIC-style): learned latent actions against shared autonomy.
 
-From scratch and offline: record the Feed demonstrations, train a 2-DoF cVAE with the fast trainer, align
-it with the stick, make the four shared-autonomy checkpoints (No, Low, High and Full Assist), then run
-every condition through LeRobot's `eval_policy_all` with the same simulated participants (the expert
-control, `--operator.type=expert`, is given each condition's checkpoint for its oracle).
+From scratch and offline: make the four shared-autonomy checkpoints (No, Low, High and Full Assist),
+record the Feed demonstrations (`--eating.data`: the scripted demonstrator's, or the HARMONIC-style trials
+of a separate population using those four levels, `studies.harmonic`), train a 2-DoF cVAE with the fast
+trainer, align it with the stick, then run every condition through LeRobot's `eval_policy_all` with the
+same simulated participants (the expert control, `--operator.type=expert`, is given each condition's
+checkpoint for its oracle).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
 from lerobot_latent.checkpoints.make_interface import make_interface
-from lerobot_latent.foundations.operator_contract import OperatorConfig
+from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint, saved_training
+from lerobot_latent.studies.harmonic import HARMONIC_NAME, HarmonicSettings, record_harmonic
 from lerobot_latent.studies.rollouts import Trial, read_trials, run_condition, write_trials
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
 from lerobot_latent.training.data import load_columns
@@ -31,6 +35,8 @@ from lerobot_latent.training.trainer import train_latent_policy
 #: The study's conditions: ours, then the four HARMONIC shared-autonomy levels.
 ASSIST_LEVELS = ("no_assist", "low_assist", "high_assist", "full_assist")
 CONDITIONS = ("cvae", *ASSIST_LEVELS)
+#: What the cVAE can be trained on (`--eating.data`).
+DATA = ("scripted", "harmonic")
 #: The paper's numbers (§VI-A): cVAE successes, and the t-tests of cVAE against High Assist, t(158).
 PAPER = {
     "cvae_successes": (44, 50),
@@ -51,7 +57,11 @@ class EatingSettings:
         trials: Recorded trials per participant and condition (each with a morsel chosen by the seed).
         familiarization: Unrecorded trials per participant and condition before the recorded ones.
         time_limit_s: A trial without a done press ends (as a failure) after this long.
-        demonstrations: Feed demonstrations recorded for the cVAE.
+        data: What the cVAE is trained on: `scripted` (the Feed demonstrator's `demonstrations` episodes
+            from the home pose) or `harmonic` (the kept trials of a separate simulated population using
+            the four shared-autonomy levels, the paper's own protocol: `harmonic`, `studies.harmonic`).
+        demonstrations: Feed demonstrations recorded for the cVAE (`data=scripted`).
+        harmonic: The HARMONIC population (`data=harmonic`): its first seed, size and trials per level.
         train_steps: Training steps of the cVAE.
         latent_dim: Latent (stick) dimensions of the cVAE.
         relabel_copies: Noisy-state relabeling of the cVAE's training (`LatentActionConfig.relabel_*`, as
@@ -67,7 +77,9 @@ class EatingSettings:
     trials: int = 5
     familiarization: int = 3
     time_limit_s: float = 15.0
+    data: str = "scripted"
     demonstrations: int = 80
+    harmonic: HarmonicSettings = field(default_factory=HarmonicSettings)
     train_steps: int = 15_000
     latent_dim: int = 2
     relabel_copies: int = 5
@@ -86,6 +98,19 @@ class EatingSettings:
                 "relabel_task": "robosuite_feed",
             }
         return LatentActionConfig(model="cvae", latent_dim=self.latent_dim, **relabel)
+
+    def participant_seeds(self, seed: int) -> range:
+        """The study's participants with first seed `seed` (sub-env i of every condition is `seed + i`)."""
+        return range(seed, seed + self.participants)
+
+    def validate_data(self, seed: int) -> None:
+        """Refuse an unknown `--eating.data`, and a HARMONIC population that shares a participant with the
+        study's (`seed`, ...)."""
+        if self.data not in DATA:
+            raise ValueError(f"--eating.data must be one of {list(DATA)}, got {self.data!r}.")
+        if self.data == "harmonic":
+            self.harmonic.validate("eating.harmonic")
+            self.harmonic.check_disjoint(self.participant_seeds(seed), "eating.harmonic", "the study")
 
 
 def feed_env_config(
@@ -108,13 +133,53 @@ def condition_operator(operator: OperatorConfig, checkpoint: Path) -> OperatorCo
     return operator
 
 
-def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) -> tuple[Path, dict]:
-    """Record Feed, train the cVAE, align it with the stick; return its checkpoint and what was trained
-    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
-    path = output_dir / "models" / "cvae"
-    dataset = record_demonstrations(
+def assist_checkpoints(output_dir: Path, operator: OperatorConfig) -> dict[str, tuple[Path, int]]:
+    """Make the four shared-autonomy checkpoints in `output_dir/models/<level>`; each level's checkpoint
+    and number of modes."""
+    checkpoints = {}
+    for level in ASSIST_LEVELS:
+        policy = SharedAutonomyConfig(assistance=level)
+        env_cfg = feed_env_config(operator, num_modes=len(policy.modes), axes=policy.axes)
+        path = make_interface(policy, env_cfg, output_dir / "models" / level)
+        checkpoints[level] = (path, len(policy.modes))
+    return checkpoints
+
+
+def harmonic_demonstrations(
+    output_dir: Path,
+    checkpoints: dict[str, tuple[Path, int]],
+    harmonic: HarmonicSettings,
+    time_limit_s: float,
+    axes: int = 2,
+) -> LeRobotDataset:
+    """The HARMONIC-style Feed dataset in `output_dir/datasets/robosuite_feed_harmonic`: the population
+    (the default learning operator, whatever the study's `--operator`, so every condition and operator
+    is compared on the same data) uses each level of `checkpoints` with the study's time limit."""
+    levels = {
+        level: (feed_env_config(default_operator_config(), modes, axes, time_limit_s), path)
+        for level, (path, modes) in checkpoints.items()
+    }
+    return record_harmonic(output_dir / "datasets" / HARMONIC_NAME, levels, harmonic)
+
+
+def eating_demonstrations(
+    output_dir: Path, settings: EatingSettings, checkpoints: dict[str, tuple[Path, int]], seed: int
+) -> LeRobotDataset:
+    """The cVAE's training data of `--eating.data` (a finished recording is reused, an interrupted one
+    continued)."""
+    if settings.data == "harmonic":
+        return harmonic_demonstrations(output_dir, checkpoints, settings.harmonic, settings.time_limit_s)
+    return record_demonstrations(
         output_dir, "robosuite_feed", RobosuiteFeedConfig(), settings.demonstrations, seed, settings.workers
     )
+
+
+def train_aligned_cvae(
+    output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int
+) -> tuple[Path, dict]:
+    """Train the cVAE on `dataset`, align it with the stick; return its checkpoint and what was trained
+    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
+    path = output_dir / "models" / "cvae"
     trained = saved_training(path)
     if trained is not None:
         return path, trained
@@ -126,7 +191,14 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
     picks = np.linspace(0, len(states) - 1, min(500, len(states))).round().astype(int)
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_feed"], 1 / 20)
     env.close()
-    trained = {"train": result.metrics, "alignment": alignment, "dataset_root": str(dataset.root)}
+    trained = {
+        "train": result.metrics,
+        "alignment": alignment,
+        "dataset_root": str(dataset.root),
+        "data": settings.data,
+        "episodes": dataset.num_episodes,
+        "frames": dataset.num_frames,
+    }
     save_checkpoint(result, path, trained)
     return path, trained
 
@@ -134,16 +206,12 @@ def train_aligned_cvae(output_dir: Path, settings: EatingSettings, seed: int) ->
 def prepare_eating(
     output_dir: Path, settings: EatingSettings, operator: OperatorConfig, seed: int = 0
 ) -> tuple[dict[str, tuple[Path, int]], dict]:
-    """Train the cVAE and make the shared-autonomy checkpoints; returns each condition's checkpoint and
-    number of modes, and what was trained."""
-    cvae_path, trained = train_aligned_cvae(output_dir, settings, seed)
-    checkpoints = {"cvae": (cvae_path, 1)}
-    for level in ASSIST_LEVELS:
-        policy = SharedAutonomyConfig(assistance=level)
-        env_cfg = feed_env_config(operator, num_modes=len(policy.modes), axes=policy.axes)
-        path = make_interface(policy, env_cfg, output_dir / "models" / level)
-        checkpoints[level] = (path, len(policy.modes))
-    return checkpoints, trained
+    """Make the shared-autonomy checkpoints, record the cVAE's data and train it; returns each
+    condition's checkpoint and number of modes, and what was trained."""
+    checkpoints = assist_checkpoints(output_dir, operator)
+    dataset = eating_demonstrations(output_dir, settings, checkpoints, seed)
+    cvae_path, trained = train_aligned_cvae(output_dir, settings, dataset, seed)
+    return {"cvae": (cvae_path, 1), **checkpoints}, trained
 
 
 def eating_conditions(

@@ -130,11 +130,26 @@ def run_condition(
     operators: dict[int, Operator] | None = None,
 ) -> list[Trial]:
     """Evaluate the checkpoint at `policy_path` with LeRobot's `eval_policy_all`; return the recorded
-    trials of every participant, in order.
+    trials of every participant, in order (`run_records`, measured).
 
     `operators` (participant index → operator): the participants' operators from an earlier run of the
     same condition, used instead of new ones; every participant's operator is stored back into it.
     """
+    records = run_records(env_cfg, policy_path, participants, familiarization, trials, start_seed, operators)
+    return [measure(record, 1.0 / env_cfg.fps) for record in records]
+
+
+def run_records(
+    env_cfg: LatentTaskConfig,
+    policy_path: Path,
+    participants: int,
+    familiarization: int,
+    trials: int,
+    start_seed: int = 0,
+    operators: dict[int, Operator] | None = None,
+) -> list[EpisodeRecord]:
+    """What `run_condition` runs, as the env wrapper recorded it: the `EpisodeRecord` of every recorded
+    trial (participant by participant, in order), each step's state and action included."""
     refuse_unsafe_processors(policy_path)
     policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
     policy_cfg.pretrained_path = Path(policy_path)
@@ -167,9 +182,8 @@ def run_condition(
     recorded_seeds = set(
         range(start_seed + RECORDED_SEED_OFFSET, start_seed + RECORDED_SEED_OFFSET + trials * participants)
     )
-    dt = 1.0 / env_cfg.fps
     return [
-        measure(record, dt)
+        record
         for participant_records in records
         for record in participant_records
         if record.seed in recorded_seeds

@@ -56,6 +56,8 @@ from lerobot_latent.studies.statistics import (
 STUDIES = ("eating", "cooking", "grasp")
 #: What `--quick` changes: a CI-sized study.
 QUICK = {"participants": 4, "trials": 2, "familiarization": 1, "demonstrations": 24, "train_steps": 2000}
+#: What `--quick` changes of the HARMONIC population (`--eating.data=harmonic`): 2 × 4 levels × 3 = 24 trials.
+HARMONIC_QUICK = {"participants": 2, "familiarization": 1, "trials": 3}
 #: The eating study's tests: cVAE against High Assist, as in the paper (positive t: cVAE lower).
 TESTED = ("completion_time_s", "joystick_input", "trajectory_length_m")
 
@@ -125,11 +127,13 @@ class StudyConfig:
         if self.quick:
             self.grasp.apply_quick()
             apply_quick(self.eating, QUICK)
+            apply_quick(self.eating.harmonic, HARMONIC_QUICK)
         require_at_least("eating", self.eating, ("participants", "trials", "demonstrations", "train_steps"))
         if self.eating.familiarization < 0:
             raise ValueError("--eating.familiarization must be non-negative.")
         if not self.eating.time_limit_s > 0:
             raise ValueError(f"--eating.time_limit_s must be positive, got {self.eating.time_limit_s}.")
+        self.eating.validate_data(self.seed)
         try:  # a bad --eating.relabel_* is refused before anything is recorded
             self.eating.cvae_config()
         except ValueError as error:
@@ -198,7 +202,8 @@ def write_eating(
         f"`lerobot-latent-study --study=eating{' --quick=true' if cfg.quick else ''}`: "
         f"{cfg.eating.participants} simulated participants × {cfg.eating.trials} recorded trials per "
         f"condition after {cfg.eating.familiarization} familiarization trials; operator "
-        f"`{operator_label(operator)}`; {elapsed:.0f} s ({prepare_s:.0f} s recording and training)."
+        f"`{operator_label(operator)}`; cVAE data `{cfg.eating.data}`; {elapsed:.0f} s ({prepare_s:.0f} s "
+        "recording and training)."
     )
     per_trial = {name: [trial_json(t) for t in ts] for name, ts in trials.items()}
     bars_figure(trials, output_dir / "measures.png")
