@@ -2,12 +2,13 @@
 
 A condition is a policy checkpoint (any interface type) evaluated on a task env that carries the
 simulated operator. Sub-env `i` of the vector env is participant `start_seed + i` in every condition
-(the wrapper takes the participant's seed from its first reset), so every condition meets the same
-people. Each participant first has `familiarization` unrecorded trials (the operator learns the
-interface), then `trials` recorded ones; the wrapper's episode records give the per-trial measures.
-A study of several tasks per condition (the cooking study's sub-tasks, then the recipe) passes one
-`operators` dict to every `run_condition` of a condition, so what each participant has learned carries
-over from task to task (the vector env is synchronous: the operators live in this process).
+(set before its first reset, so also without familiarization trials; an env config's own `participant`
+is every sub-env's), so every condition meets the same people. Each participant first has
+`familiarization` unrecorded trials (the operator learns the interface), then `trials` recorded ones;
+the wrapper's episode records give the per-trial measures. A study of several tasks per condition (the
+cooking study's sub-tasks, then the recipe) passes one `operators` dict to every `run_condition` of a
+condition, so what each participant has learned carries over from task to task (the vector env is
+synchronous: the operators live in this process).
 """
 
 from __future__ import annotations
@@ -165,6 +166,8 @@ def run_records(
         )
         processors = (env_preprocessor, env_postprocessor, preprocessor, postprocessor)
         vector_env = next(iter(next(iter(envs.values())).values()))
+        if env_cfg.participant is None:  # sub-env i is participant start_seed + i, whatever its first reset
+            vector_env.set_attr("participant", [start_seed + i for i in range(participants)])
         if operators:
             vector_env.set_attr("operator", [operators.get(i) for i in range(participants)])
         phases = [(familiarization, start_seed), (trials, start_seed + RECORDED_SEED_OFFSET)]
