@@ -123,9 +123,14 @@ class HarmonicSettings:
                 "e.g. 2000."
             )
 
-    def recorder(self, levels: list[str], episode_length: int) -> dict[str, Any]:
-        """What the recorded trials depend on, kept in the commit record (a resume must match it)."""
-        return dataclasses.asdict(self) | {"levels": levels, "episode_length": episode_length}
+    def recorder(self, levels: dict[str, tuple[LatentTaskConfig, Path]]) -> dict[str, Any]:
+        """What the recorded trials depend on, kept in the commit record (a resume must match it): these
+        settings, and each level's operator and time limit, in order."""
+        return dataclasses.asdict(self) | {
+            "levels": [
+                [name, env_cfg.operator.type, env_cfg.episode_length] for name, (env_cfg, _) in levels.items()
+            ]
+        }
 
 
 def trial_frames(record: EpisodeRecord, features: dict[str, dict]) -> Iterator[dict[str, Any]]:
@@ -194,7 +199,7 @@ def record_harmonic(
     settings.validate("eating.harmonic")
     root = Path(root)
     env_cfg = next(iter(levels.values()))[0]
-    recorder = settings.recorder(list(levels), env_cfg.episode_length)
+    recorder = settings.recorder(levels)
     raw = env_cfg.make_env()
     observation, _ = raw.reset(seed=0)
     features = dataset_features(env_cfg, raw, env_cfg.make_demonstrator(), observation)
@@ -208,9 +213,7 @@ def record_harmonic(
         try:
             for session in range(done, len(sessions)):
                 participant, level = sessions[session]
-                log += _record_session(
-                    dataset, features, levels[level], settings, session, participant, level
-                )
+                log += _record_session(dataset, features, levels, settings, session, participant, level)
                 _write_trial_log(root, log)  # ahead of the commit: a resume drops sessions not committed
                 commit(dataset, session + 1, recorder)
                 progress.update()

@@ -76,7 +76,8 @@ class StudyConfig:
         betas: A β sweep: train once, then run every condition at each of these fixed β (`inf`: greedy
             choice) with the same participants (`--operator.fixed_beta`, their other parameters as
             drawn); outputs per β in `beta_<β>/`, the rates of all in `sweep.md`. Empty: one run.
-        eating: Size of the eating study (participants, trials, familiarization, demonstrations, ...).
+        eating: Size of the eating study (participants, trials, familiarization, demonstrations, ...) and
+            the data of its cVAE (`--eating.data=scripted|harmonic`, `--eating.harmonic.*`).
         cooking: Size of the cooking study (participants, demonstrations, time limits, ...).
         grasp: Size of the grasp-style study (`lerobot_latent.studies.grasp.GraspSettings`).
         quick: A CI-sized run (fewer participants, trials, demonstrations and training steps).
