@@ -2,12 +2,13 @@
 
 A condition is a policy checkpoint (any interface type) evaluated on a task env that carries the
 simulated operator. Sub-env `i` of the vector env is participant `start_seed + i` in every condition
-(the wrapper takes the participant's seed from its first reset), so every condition meets the same
-people. Each participant first has `familiarization` unrecorded trials (the operator learns the
-interface), then `trials` recorded ones; the wrapper's episode records give the per-trial measures.
-A study of several tasks per condition (the cooking study's sub-tasks, then the recipe) passes one
-`operators` dict to every `run_condition` of a condition, so what each participant has learned carries
-over from task to task (the vector env is synchronous: the operators live in this process).
+(set before its first reset, so also without familiarization trials; an env config's own `participant`
+is every sub-env's), so every condition meets the same people. Each participant first has
+`familiarization` unrecorded trials (the operator learns the interface), then `trials` recorded ones;
+the wrapper's episode records give the per-trial measures. A study of several tasks per condition (the
+cooking study's sub-tasks, then the recipe) passes one `operators` dict to every `run_condition` of a
+condition, so what each participant has learned carries over from task to task (the vector env is
+synchronous: the operators live in this process).
 """
 
 from __future__ import annotations
@@ -130,11 +131,26 @@ def run_condition(
     operators: dict[int, Operator] | None = None,
 ) -> list[Trial]:
     """Evaluate the checkpoint at `policy_path` with LeRobot's `eval_policy_all`; return the recorded
-    trials of every participant, in order.
+    trials of every participant, in order (`run_records`, measured).
 
     `operators` (participant index → operator): the participants' operators from an earlier run of the
     same condition, used instead of new ones; every participant's operator is stored back into it.
     """
+    records = run_records(env_cfg, policy_path, participants, familiarization, trials, start_seed, operators)
+    return [measure(record, 1.0 / env_cfg.fps) for record in records]
+
+
+def run_records(
+    env_cfg: LatentTaskConfig,
+    policy_path: Path,
+    participants: int,
+    familiarization: int,
+    trials: int,
+    start_seed: int = 0,
+    operators: dict[int, Operator] | None = None,
+) -> list[EpisodeRecord]:
+    """What `run_condition` runs, as the env wrapper recorded it: the `EpisodeRecord` of every recorded
+    trial (participant by participant, in order), each step's state and action included."""
     refuse_unsafe_processors(policy_path)
     policy_cfg = load_policy_config(policy_path)
     policy_cfg.pretrained_path = Path(policy_path)
@@ -150,6 +166,8 @@ def run_condition(
         )
         processors = (env_preprocessor, env_postprocessor, preprocessor, postprocessor)
         vector_env = next(iter(next(iter(envs.values())).values()))
+        if env_cfg.participant is None:  # sub-env i is participant start_seed + i, whatever its first reset
+            vector_env.set_attr("participant", [start_seed + i for i in range(participants)])
         if operators:
             vector_env.set_attr("operator", [operators.get(i) for i in range(participants)])
         phases = [(familiarization, start_seed), (trials, start_seed + RECORDED_SEED_OFFSET)]
@@ -167,9 +185,8 @@ def run_condition(
     recorded_seeds = set(
         range(start_seed + RECORDED_SEED_OFFSET, start_seed + RECORDED_SEED_OFFSET + trials * participants)
     )
-    dt = 1.0 / env_cfg.fps
     return [
-        measure(record, dt)
+        record
         for participant_records in records
         for record in participant_records
         if record.seed in recorded_seeds
