@@ -34,6 +34,7 @@ from lerobot_latent.foundations.processor_allowlist import (
     safety_step_problems,
 )
 from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.guard import GuardModel, guard_problems
 
 #: The statistics each LeRobot normalization mode reads.
 REQUIRED_STATS = {
@@ -292,6 +293,7 @@ def latent_action_problems(folder: Path, config, preprocessor: dict, postprocess
                     f"{weights_file}: {name}: dtype {weights[name].dtype}, the model's is "
                     f"{expected[name].dtype}"
                 )
+        problems.extend(guard_weight_problems(weights_file, weights, expected, config))
         scale = weights.get("model.latent_scale")
         if scale is not None and scale.is_floating_point() and bool((scale <= 0).any()):
             problems.append(
@@ -299,6 +301,21 @@ def latent_action_problems(folder: Path, config, preprocessor: dict, postprocess
                 f"{scale.tolist()}; recalibrate with lerobot-latent-align or retrain"
             )
     return problems
+
+
+def guard_weight_problems(
+    file: Path, weights: dict[str, torch.Tensor], expected: dict[str, torch.Tensor], config
+) -> list[str]:
+    """A guard (`--policy.guard`) that cannot run: never fitted, or a malformed familiarity model."""
+    if config.guard == "off":
+        return []
+    model = GuardModel(config)
+    for name, buffer in model.named_buffers():
+        stored = weights.get(f"guard_model.{name}")
+        if stored is None or stored.shape != buffer.shape or stored.dtype != buffer.dtype:
+            return []  # reported above as missing or misshapen
+        buffer.copy_(stored)
+    return [f"{file}: {problem}" for problem in guard_problems(model, config)]
 
 
 def checkpoint_problems(path: Path) -> list[str]:

@@ -4,7 +4,10 @@ The decoder runs in NumPy with LeRobot's normalization folded into its first and
 `step` costs a few matrix-vector products instead of a torch dispatch chain. Every command is safe:
 deadband, latent clipping, zero on non-finite input or output, and clipping to the joint-velocity limits.
 `step` keeps no state between calls, so threads may share one controller: with a gripper entry
-(`gripper_index`), the caller holds the gripper button's state (`latch_gripper`) and passes it.
+(`gripper_index`), the caller holds the gripper button's state (`latch_gripper`) and passes it. The
+exception is a checkpoint with a guard (`--policy.guard`, docs/guard.md): its α and its fallback's mode
+are the state of one episode, kept by the controller (`reset()` starts a new one), so one arm, one
+controller.
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 
 from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint, load_checkpoint
+from lerobot_latent.foundations.operator_input import BUTTONS
 from lerobot_latent.policies.latent_action.folding import fold_affine_maps
+from lerobot_latent.policies.latent_action.guard import Guard
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep, probe_affine
 
@@ -67,6 +72,8 @@ class LatentController:
         zero_command: With it, the command is f(z, q) − f(0, q) + `zero_command` for the decoder network
             f (the checkpoint's `exact_zero_input`: zero input decodes to exactly this command, action
             units); `None`: f(z, q) itself.
+        guard: The checkpoint's guard (`Guard`, the same run-time code as `select_action`'s): the command
+            becomes α·decoded + (1 − α)·fallback; `None`: no guard.
     """
 
     def __init__(
@@ -86,8 +93,12 @@ class LatentController:
         axis_transform: np.ndarray | None = None,
         gripper_index: int | None = None,
         zero_command: np.ndarray | None = None,
+        guard: Guard | None = None,
     ):
         self.latent_dim = latent_dim
+        self._guard = guard
+        #: α of the last guarded step (1 without a guard).
+        self.guard_alpha = 1.0
         self.state_dim = state_dim
         self.action_dim = len(action_min)
         self.latent_range = float(latent_range)
@@ -181,6 +192,7 @@ class LatentController:
             zero_command=np.clip(0.0, safety.action_min, safety.action_max)
             if config.exact_zero_input
             else None,
+            guard=None if policy.guard_model is None else Guard(policy.guard_model, config),
         )
 
     @classmethod
@@ -190,13 +202,23 @@ class LatentController:
         """Load a latent_action checkpoint (a `pretrained_model` folder or a Hub repo id)."""
         return cls.from_checkpoint(load_checkpoint(path_or_repo_id), axis_transform=axis_transform)
 
-    def step(self, z: np.ndarray, q: np.ndarray, gripper: float | None = None) -> np.ndarray:
+    def reset(self) -> None:
+        """A new episode: the guard's α and fallback mode start afresh (nothing to do without a guard)."""
+        self.guard_alpha = 1.0
+        if self._guard is not None:
+            self._guard.reset()
+
+    def step(
+        self, z: np.ndarray, q: np.ndarray, gripper: float | None = None, buttons: np.ndarray | None = None
+    ) -> np.ndarray:
         """Joint-velocity command for joystick latent `z` at state `q` (a new array, action units).
 
         `gripper`: the gripper button's held state (+1 closed, -1 open, 0 none yet; `latch_gripper`),
         which sets entry `gripper_index` (clipped into its limits) also in the deadband; `None` (or no
         `gripper_index`) leaves every entry to the decoder. Non-finite input gives an all-zero command.
-        Safe to call from several threads at once: every intermediate array is local to the call.
+        `buttons`: the raw buttons `(gripper, mode, done)`, read only by a guard's `end_effector`
+        fallback (its mode button); `None`: none pressed. Without a guard, safe to call from several
+        threads at once: every intermediate array is local to the call.
         """
         z = _as_vector(z, "z", self.latent_dim)
         q = _as_vector(q, "q", self.state_dim)
@@ -205,7 +227,11 @@ class LatentController:
             raise ValueError(f"gripper must be a finite state (+1, -1 or 0), got {gripper}.")
         # A NaN or inf anywhere makes the dot products non-finite.
         norm_sq = z.dot(z)
-        if not (isfinite(norm_sq) and isfinite(q.dot(q))):
+        finite = isfinite(norm_sq) and isfinite(q.dot(q))
+        alpha = 1.0
+        if self._guard is not None:
+            alpha, fallback = self._guard_step(z, q, buttons, finite)
+        if not finite:
             return np.zeros(self.action_dim)
         if norm_sq < self.deadband * self.deadband:
             if not held:
@@ -219,6 +245,9 @@ class LatentController:
             command = self._exact_decode(x, q)
         else:
             command = self._network(np.concatenate((x, q)) if self._conditional else x)
+        if alpha < 1.0:
+            command *= alpha
+            command += (1.0 - alpha) * fallback
         # Whatever the weights hold (an inf bias, an overflow), a non-finite output is no command.
         if not isfinite(command.dot(command)):
             return np.zeros(self.action_dim)
@@ -227,6 +256,18 @@ class LatentController:
         np.minimum(command, self.action_max, out=command)
         np.maximum(command, self.action_min, out=command)
         return command
+
+    def _guard_step(self, z: np.ndarray, q: np.ndarray, buttons, finite: bool) -> tuple[float, np.ndarray]:
+        """α and the fallback's command of this step (the guard's state advances, as in `select_action`)."""
+        if buttons is None:
+            buttons = np.zeros(len(BUTTONS))
+        else:
+            buttons = np.nan_to_num(_as_vector(buttons, "buttons", len(BUTTONS)))
+        stick = z if finite else np.zeros(self.latent_dim)
+        state = q if finite else np.zeros(self.state_dim)
+        alpha, fallback = self._guard.step(stick[None], buttons[None], state[None], np.array([finite]))
+        self.guard_alpha = float(alpha[0])
+        return self.guard_alpha, fallback[0]
 
     def _network(self, x: np.ndarray) -> np.ndarray:
         """The folded decoder network on its input `x` (the clipped latent, then q if conditional)."""

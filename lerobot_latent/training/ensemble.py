@@ -111,11 +111,12 @@ def train_latent_ensemble(
             train_latent_policy(policy_cfg, dataset, steps, batch_size, seed, test_fraction, progress=False)
             for seed in seeds
         ]
-    if policy_cfg.relabel_copies:
-        raise ValueError(
-            "--policy.relabel_copies is not supported by the ensemble trainer; train each seed with "
-            "train_latent_policy (lerobot-latent-train) instead."
-        )
+    for name, on in (("relabel_copies", policy_cfg.relabel_copies), ("guard", policy_cfg.guard != "off")):
+        if on:
+            raise ValueError(
+                f"--policy.{name} is not supported by the ensemble trainer; train each seed with "
+                "train_latent_policy (lerobot-latent-train) instead."
+            )
     runs = [prepare_training(copy.deepcopy(policy_cfg), dataset, seed, test_fraction) for seed in seeds]
     for run in runs:
         check_batch_size(run.policy.config, batch_size * len(runs), len(run.train_index))

@@ -157,6 +157,10 @@ def prepare_training(
     train = {key: value[train_index] for key, value in normalized.items()}
     test = {key: value[test_index] for key, value in normalized.items()}
     fit_batch = train
+    if policy.guard_model is not None:
+        # The familiar states are the ones the model trains on: the training split (lerobot-train: all).
+        policy.guard_model.set_units(policy.config, stats)
+        policy.fit_guard(raw[OBS_STATE][train_index].double().numpy(), episodes[train_index.numpy()])
     if policy.config.relabel_copies:
         # The same windows of frames around each state as lerobot-train's `delta_timestamps` deliver.
         policy.set_relabel_frame(stats, dataset.meta.fps)

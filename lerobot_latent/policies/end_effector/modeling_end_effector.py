@@ -143,6 +143,15 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         valid = np.all(
             [np.isfinite(value).reshape(len(value), -1).all(-1) for value in inputs.values()], axis=0
         )
+        return torch.as_tensor(self.joint_actions(inputs, valid), dtype=torch.float32)
+
+    def joint_actions(
+        self, inputs: dict[str, np.ndarray], valid: np.ndarray, needed: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The actions of `select_action` in float64 (`read_inputs`' arrays; invalid rows zero). The mode
+        and gripper state advance for every valid row; only the `needed` rows (default: all) get their
+        joint velocities computed, the others are zero (the latent_action guard skips the Jacobian while
+        the latent action is fully in control)."""
         twist = self.command_twist(inputs, valid)
         if self._gripper_state is None or len(self._gripper_state) != len(valid):
             self._gripper_state = np.zeros(len(valid))
@@ -151,7 +160,8 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
         n_joints = self.config.n_joints
         action = np.zeros((len(valid), self.config.action_dim))
-        for row in np.flatnonzero(valid):
+        rows = valid if needed is None else valid & needed
+        for row in np.flatnonzero(rows):
             q = inputs["state"][row, :n_joints]
             jac = self.arm.jacobian(q)
             action[row, :n_joints] = joint_velocity(
@@ -160,7 +170,7 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             if self.config.has_gripper:
                 action[row, -1] = self._gripper_state[row]
         action[~np.isfinite(action).all(-1)] = 0.0
-        return torch.as_tensor(action, dtype=torch.float32)
+        return action
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Any], **kwargs) -> Tensor:

@@ -18,6 +18,8 @@ from lerobot_latent.policies.one_step import OneStepDeltas
 
 #: The paper's five embeddings. `c*` models condition the decoder on the state: φ(z, s) instead of φ'(z).
 MODELS = ("pca", "ae", "vae", "cae", "cvae")
+#: The guard's fallbacks (`guard.py` in this folder); `off`: no guard.
+GUARDS = ("off", "end_effector", "return")
 #: Observation key that carries the operator's joystick input at run time.
 OBS_LATENT = "observation.latent"
 
@@ -114,6 +116,36 @@ class LatentActionConfig(OneStepDeltas, PreTrainedConfig):
             (`LatentTaskConfig.action_velocity_of`) names which action entries are velocities of which
             `observation.state` entries; needed with `relabel_copies`, refused for a task that declares
             none.
+        guard: The guard (`guard.py` in this folder, docs/guard.md): `off` (the default, and what a
+            checkpoint saved before the field existed loads with: the latent action alone), or the
+            fallback that takes over as the robot leaves the training states, command =
+            α·φ(z, s) + (1 − α)·fallback: `end_effector` (the same stick drives the `end_effector`
+            policy's mode-switching teleoperation, with its mode button) or `return` (motion toward the
+            nearest demonstrated state, scaled by the stick's magnitude). Both trainers fit the
+            familiarity model on the training states and store it in `model.safetensors`.
+        guard_states: Training states the stored familiarity model holds; set by the trainer when it
+            fits the guard (0: not fitted), it sizes the checkpoint's `guard_model.states`.
+        guard_max_states: At most this many training states are stored (every k-th frame beyond).
+        guard_k: Nearest training states a novelty averages over (the coverage measure's `k`).
+        guard_folds: Groups of episodes for the held-out calibration of the novelty's scale.
+        guard_quantile: Quantile of the held-out novelties that is the out-of-data threshold thr.
+        guard_ramp_start: α's ramp: α* = 1 at novelty up to `guard_ramp_start`·thr (a chosen value:
+            half the out-of-data threshold) ...
+        guard_ramp_end: ... α* = 0 from `guard_ramp_end`·thr on (at the threshold: beyond it the
+            fallback drives), a smoothstep between.
+        guard_play: Hysteresis: α moves only when α* leaves α ± play (so states hovering about one
+            novelty do not make α chatter); it always settles on exactly 1 and exactly 0.
+        guard_max_change: Rate limit: α changes by at most this per control step (0.1: a full hand-over
+            takes 10 steps, 0.5 s at 20 Hz).
+        guard_return_s: `return`: full deflection moves toward the nearest demonstrated state at the
+            speed that would reach it in this many seconds.
+        guard_task: `return`: the `--env.type` that declares which action entries are velocities of
+            which state entries (`None`: `relabel_task`).
+        guard_robot: `end_effector`: its kinematic model, `panda` or `planar` (`EndEffectorConfig.robot`).
+        guard_modes: `end_effector`: its modes (`EndEffectorConfig.modes`; `None`: the robot's default),
+            one twist component per latent axis.
+        guard_linear_speed: `end_effector`: speed of the controlled point at full deflection, m/s.
+        guard_angular_speed: `end_effector`: angular speed at full deflection, rad/s.
         task: Task the embedding was learned for, written into the Hub model card. `None`: filled from
             the training dataset's task strings.
         device: Torch device; the models are tiny MLPs, fastest on the CPU.
@@ -147,6 +179,22 @@ class LatentActionConfig(OneStepDeltas, PreTrainedConfig):
     relabel_horizon: int = 5
     relabel_behind: bool = False
     relabel_task: str | None = None
+    guard: str = "off"
+    guard_states: int = 0
+    guard_max_states: int = 10_000
+    guard_k: int = 5
+    guard_folds: int = 5
+    guard_quantile: float = 0.99
+    guard_ramp_start: float = 0.5
+    guard_ramp_end: float = 1.0
+    guard_play: float = 0.2
+    guard_max_change: float = 0.1
+    guard_return_s: float = 1.0
+    guard_task: str | None = None
+    guard_robot: str = "panda"
+    guard_modes: list[list[str]] | None = None
+    guard_linear_speed: float = 0.1
+    guard_angular_speed: float = 0.5
     task: str | None = None
     push_to_hub: bool = False
     device: str | None = "cpu"
@@ -188,6 +236,7 @@ class LatentActionConfig(OneStepDeltas, PreTrainedConfig):
         if not self.condition_keys:
             raise ValueError("--policy.condition_keys needs at least one observation key.")
         self.check_relabeling()
+        self.check_guard()
 
     def check_relabeling(self) -> None:
         """Refuse relabeling settings that cannot work (see the `relabel_*` fields)."""
@@ -211,19 +260,61 @@ class LatentActionConfig(OneStepDeltas, PreTrainedConfig):
                 f"{self.condition_keys} does not hold; add it or set --policy.relabel_copies=0."
             )
 
-    def action_velocity_of(self) -> tuple[int | None, ...]:
-        """`relabel_task`'s declaration of which action entries are velocities of which state entries."""
+    def check_guard(self) -> None:
+        """Refuse guard settings that cannot work (see the `guard*` fields)."""
+        if self.guard not in GUARDS:
+            raise ValueError(f"--policy.guard must be one of {GUARDS}, got {self.guard!r}.")
+        if self.guard == "off":
+            return
+        if list(self.condition_keys) != [OBS_STATE]:
+            raise ValueError(
+                f"--policy.guard measures the familiarity of '{OBS_STATE}': it needs --policy.condition_keys="
+                f"['{OBS_STATE}'], got {self.condition_keys}; or set --policy.guard=off."
+            )
+        if self.guard_states < 0 or self.guard_max_states < 2 or self.guard_k < 1 or self.guard_folds < 2:
+            raise ValueError(
+                "--policy.guard_states must be >= 0, guard_max_states >= 2, guard_k >= 1 and "
+                f"guard_folds >= 2, got {self.guard_states}, {self.guard_max_states}, {self.guard_k}, "
+                f"{self.guard_folds}."
+            )
+        if not 0 < self.guard_quantile < 1:
+            raise ValueError(f"--policy.guard_quantile must be in (0, 1), got {self.guard_quantile}.")
+        if not (math.isfinite(self.guard_ramp_end) and 0 <= self.guard_ramp_start < self.guard_ramp_end):
+            raise ValueError(
+                "--policy.guard_ramp_start and guard_ramp_end need 0 <= start < end (multiples of the "
+                f"out-of-data threshold), got {self.guard_ramp_start} and {self.guard_ramp_end}."
+            )
+        if not 0 <= self.guard_play < 0.5:
+            raise ValueError(f"--policy.guard_play must be in [0, 0.5), got {self.guard_play}.")
+        if not 0 < self.guard_max_change <= 1:
+            raise ValueError(f"--policy.guard_max_change must be in (0, 1], got {self.guard_max_change}.")
+        check_number("guard_return_s", self.guard_return_s, positive=True)
+        check_number("guard_linear_speed", self.guard_linear_speed, positive=True)
+        check_number("guard_angular_speed", self.guard_angular_speed, positive=True)
+        if self.guard == "return" and (self.guard_task or self.relabel_task) is None:
+            raise ValueError(
+                "--policy.guard=return needs --policy.guard_task=<env type> (e.g. robosuite_feed), the task "
+                "that declares which action entries are velocities of which state entries."
+            )
+
+    def action_velocity_of(
+        self, task: str | None = None, field_name: str = "relabel_task", user: str = "relabel_copies"
+    ) -> tuple[int | None, ...]:
+        """The declaration of `task` (default `relabel_task`; errors name `--policy.<field_name>` and the
+        option `user` that needs it) of which action entries are velocities of which state entries."""
         import lerobot_latent.tasks  # noqa: F401  (registers every --env.type of lerobot-latent)
 
+        task = self.relabel_task if task is None else task
         known = sorted(EnvConfig.get_known_choices())
-        if self.relabel_task not in known:
-            raise ValueError(f"--policy.relabel_task={self.relabel_task!r} is no --env.type; known: {known}.")
-        task = EnvConfig.get_choice_class(self.relabel_task)()
-        declared = task.action_velocity_of() if hasattr(task, "action_velocity_of") else None
+        if task not in known:
+            raise ValueError(f"--policy.{field_name}={task!r} is no --env.type; known: {known}.")
+        declared = EnvConfig.get_choice_class(task)()
+        declared = declared.action_velocity_of() if hasattr(declared, "action_velocity_of") else None
         if declared is None:
+            off = "0" if user == "relabel_copies" else "off"
             raise ValueError(
-                f"--policy.relabel_copies: task {self.relabel_task} declares no velocity semantics "
-                "(LatentTaskConfig.action_velocity_of); set --policy.relabel_copies=0."
+                f"--policy.{user}: task {task} declares no velocity semantics "
+                f"(LatentTaskConfig.action_velocity_of); set --policy.{user}={off}."
             )
         return tuple(declared)
 

@@ -18,6 +18,7 @@ action entry.
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,14 @@ from torch import Tensor, nn
 
 from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+from lerobot_latent.policies.latent_action.guard import (
+    Guard,
+    GuardModel,
+    dataset_states,
+    fit_familiarity,
+    guard_inputs,
+    make_fallback,
+)
 from lerobot_latent.policies.latent_action.model_card import make_model_card
 from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
 from lerobot_latent.policies.latent_action.relabel import VelocitySemantics, relabel
@@ -251,6 +260,32 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             self.relabel_velocity_of = self.check_velocity_semantics()
             if dataset_stats is not None and dataset_meta is not None:
                 self.set_relabel_frame(dataset_stats, dataset_meta.fps)
+        #: The guard's checkpoint tensors (`config.guard`), its run-time state, and the last step's α.
+        self.guard_model: GuardModel | None = None
+        self._guard: Guard | None = None
+        self.guard_alpha: np.ndarray | None = None
+        if config.guard != "off":
+            self.guard_model = GuardModel(config)
+            if dataset_stats is not None:
+                self.guard_model.set_units(config, dataset_stats)
+                make_fallback(config, self.guard_model.units())  # a fallback that cannot work stops here
+                if dataset_meta is not None and not config.guard_states:
+                    self.fit_guard(*dataset_states(dataset_meta.root))
+
+    def fit_guard(self, states: np.ndarray, episodes: np.ndarray) -> None:
+        """Fit the guard's familiarity model on training states `(n, d)` (state units) and their episode
+        indices, and store it (`config.guard_states` becomes its size). Both trainers call it: LeRobot's
+        through `__init__` on every episode of the dataset, `lerobot-latent-train` on its training split."""
+        parts = fit_familiarity(self.config, states, episodes)
+        self.config.guard_states = len(parts.states)
+        self.guard_model.set_parts(parts)
+        self._guard = None
+
+    def guard_runtime(self) -> Guard:
+        """The guard at run time (built from the checkpoint's tensors on first use)."""
+        if self._guard is None:
+            self._guard = Guard(self.guard_model, self.config)
+        return self._guard
 
     def check_velocity_semantics(self) -> tuple[int | None, ...]:
         """The task's declaration (`config.relabel_task`), checked against the action and state sizes."""
@@ -299,6 +334,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             policy.config.exact_zero_input = False
             for parameter in policy.model.decoder.parameters():
                 parameter.requires_grad_(True)
+        if policy.guard_model is not None:
+            policy._guard = None
+            try:
+                policy.guard_runtime()  # a malformed guard is refused at load, not at the first step
+            except ValueError as error:
+                raise ValueError(f"{pretrained_name_or_path}: {error}") from None
         return policy
 
     def generate_model_card(
@@ -323,9 +364,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Start new episodes: the gripper button's latched state (with `gripper_action_index`) is
-        cleared; otherwise the policy is stateless."""
+        """Start new episodes: the gripper button's latched state (with `gripper_action_index`) and the
+        guard's state (α and the fallback's mode) are cleared; otherwise the policy is stateless."""
         self._gripper_state = None
+        self.guard_alpha = None
+        if self._guard is not None:
+            self._guard.reset()
 
     def gripper_state(self, batch: dict[str, Any], rows: int) -> np.ndarray:
         """Latch this step's gripper button (`observation.buttons`; none pressed if absent) into the
@@ -340,10 +384,15 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return self._gripper_state
 
     def branch(self, rows: int, mode: int | None = None) -> LatentActionPolicy:
-        """Itself: the policy is stateless, so probing candidate inputs cannot change it (one mode: 0)."""
-        if mode not in (None, 0):
-            raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
-        return self
+        """Itself without a guard: the policy is stateless, so probing candidate inputs cannot change it
+        (one mode: 0). With a guard, a copy whose guard state is row 0's (in the fallback's `mode`)."""
+        if self.guard_model is None:
+            if mode not in (None, 0):
+                raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
+            return self
+        branch = copy.copy(self)
+        branch._guard = self.guard_runtime().branch(rows, mode)
+        return branch
 
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
@@ -504,14 +553,16 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         stay all zero). This is the same rule as `LatentController.step`, so both paths give the same
         command.
         """
-        latent, state = self.operator_input(batch)
-        invalid = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1))
-        resting = self.in_deadband(latent) & ~invalid
-        latent = self.model.stick_to_latent(torch.nan_to_num(latent))
+        stick, state = self.operator_input(batch)
+        invalid = ~(torch.isfinite(stick).all(-1) & torch.isfinite(state).all(-1))
+        resting = self.in_deadband(stick) & ~invalid
+        latent = self.model.stick_to_latent(torch.nan_to_num(stick))
         was_training = self.training
         self.eval()
         action = self.model.decode(latent, torch.nan_to_num(state))
         self.train(was_training)
+        if self.guard_model is not None:
+            action = self.guarded(batch, stick, state, action, ~invalid)
         index = self.config.gripper_action_index
         if index is None:
             action[invalid | resting] = torch.nan
@@ -522,6 +573,18 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         action[:, index] = scale * gripper.to(action.device) + offset
         action[invalid] = torch.nan
         return action
+
+    def guarded(self, batch: dict[str, Any], stick: Tensor, state: Tensor, action: Tensor, valid: Tensor):
+        """α·φ + (1 − α)·fallback, normalized (`guard.py`); the step's α is kept in `guard_alpha`."""
+        model = self.guard_model
+        stick, buttons, raw = guard_inputs(batch, torch.nan_to_num(stick), torch.nan_to_num(state), model)
+        alpha, fallback = self.guard_runtime().step(stick, buttons, raw, valid.cpu().numpy())
+        self.guard_alpha = alpha
+        units = self._guard.units
+        fallback = torch.as_tensor(fallback * units["action_scale"] + units["action_offset"])
+        alpha = torch.as_tensor(alpha)[:, None]
+        blend = alpha * action.double().cpu() + (1.0 - alpha) * fallback
+        return blend.to(dtype=action.dtype, device=action.device)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
