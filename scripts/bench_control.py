@@ -4,7 +4,9 @@ Prints p50/p99 latency of `LatentController.step` next to, from the same run, an
 the original authors' (tensor from NumPy, cat, decoder, back to NumPy) and LeRobot's
 preprocessor → `select_action` → postprocessor pipeline. Target: p50 ≤ 15 µs and p99 ≤ 40 µs.
 
-    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000]
+    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000] [--guard]
+
+`--guard` adds `guard_rows`: the same step with the guard (docs/guard.md), target p99 ≤ 100 µs.
 """
 
 import argparse
@@ -53,6 +55,55 @@ def latencies_us(fn: Callable[[], object], calls: int) -> np.ndarray:
     return out / 1000.0
 
 
+def guard_rows(calls: int) -> list[tuple[str, np.ndarray]]:
+    """`LatentController.step` of one paper-size cVAE (5-joint planar arm, 2-axis stick) without and with
+    the guard, timed in this run: the guard's familiarity model holds 4,800 states (80 episodes of 60
+    frames, the eating study's size), its fallbacks at a familiar state (α = 1) and a far one (α = 0)."""
+    rng = np.random.default_rng(0)
+    steps = rng.normal(0, 0.02, (80, 60, 5)).cumsum(axis=1) + rng.normal(0, 0.3, (80, 1, 5))
+    states, episodes = steps.reshape(-1, 5), np.repeat(np.arange(80), 60)
+    ones = torch.ones(5)
+    stats = {
+        "observation.state": {"mean": torch.tensor(states.mean(0)).float(), "std": ones},
+        "action": {"mean": 0.0 * ones, "std": 0.2 * ones, "min": -ones, "max": ones},
+    }
+    features = {
+        "input_features": {"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(5,))},
+        "output_features": {"action": PolicyFeature(type=FeatureType.ACTION, shape=(5,))},
+    }
+    guards = {
+        "off": {},
+        "end_effector": {"guard_robot": "planar"},
+        "return": {"guard_task": "planar_sine"},
+    }
+    controllers = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for guard, fields in guards.items():
+            config = LatentActionConfig(model="cvae", latent_dim=2, guard=guard, **fields, **features)
+            torch.manual_seed(0)  # the same decoder weights for every guard
+            policy = LatentActionPolicy(config, dataset_stats=stats)
+            if guard != "off":
+                policy.fit_guard(states, episodes)
+            pre, post = make_pre_post_processors(config, dataset_stats=stats)
+            for item in (policy, pre, post):
+                item.save_pretrained(f"{tmp}/{guard}")
+            controllers[guard] = LatentController.from_checkpoint(load_checkpoint(f"{tmp}/{guard}"))
+    z, buttons = np.array([0.5, -0.3]), np.zeros(3)
+    familiar, far = states[1234], states[1234] + 1.5
+    rows = [("guard off (same run)", latencies_us(lambda: controllers["off"].step(z, familiar), calls))]
+    for guard in ("end_effector", "return"):
+        for name, q in (("α = 1", familiar), ("α = 0", far)):
+            controller = controllers[guard]
+            controller.reset()
+            rows.append(
+                (
+                    f"guard={guard}, {name}",
+                    latencies_us(lambda c=controller, q=q: c.step(z, q, buttons=buttons), calls),
+                )
+            )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -61,6 +112,7 @@ def main() -> None:
         "--checkpoint", help="latent_action pretrained_model folder (default: paper-size cVAE)"
     )
     parser.add_argument("--calls", type=int, default=20_000)
+    parser.add_argument("--guard", action="store_true", help="also time the guarded step (guard_rows)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -93,6 +145,8 @@ def main() -> None:
         ("eager torch decoder loop (baseline)", latencies_us(eager_torch, args.calls)),
         ("LeRobot pre → select_action → post", latencies_us(lerobot_pipeline, max(args.calls // 10, 100))),
     ]
+    if args.guard:
+        rows += guard_rows(args.calls)
     print(
         f"decoder: {config.model}, {config.num_layers} linear layers of width {config.hidden_dim}, 1 thread"
     )

@@ -67,10 +67,10 @@ def guarded_checkpoint(directory: Path, guard: str, **fields) -> tuple[Path, np.
 
 def alphas_at(novelties: list[float], threshold: float, play: float) -> np.ndarray:
     """α over a sequence of novelties, from α = 1, with the default ramp and rate limit."""
-    alpha, out = np.ones(1), []
+    alpha, out = 1.0, []
     for novelty in novelties:
-        alpha = follow(alpha, ramp(np.array([novelty]), threshold, 0.5, 1.0), play=play, max_change=0.1)
-        out.append(alpha[0])
+        alpha = follow(alpha, ramp(novelty, threshold, 0.5, 1.0), play=play, max_change=0.1)
+        out.append(alpha)
     return np.array(out)
 
 
@@ -92,14 +92,14 @@ def test_the_ramp_does_not_chatter_for_states_oscillating_at_the_threshold(centr
 
 
 def test_the_ramp_settles_on_exactly_one_and_zero():
-    alpha = np.array([0.0])
+    alpha = 0.0
     for _ in range(12):
-        alpha = follow(alpha, np.array([1.0]), play=0.2, max_change=0.1)
-    assert alpha[0] == 1.0
+        alpha = follow(alpha, 1.0, play=0.2, max_change=0.1)
+    assert alpha == 1.0
     for _ in range(12):
-        alpha = follow(alpha, np.array([0.0]), play=0.2, max_change=0.1)
-    assert alpha[0] == 0.0
-    assert ramp(np.array([0.0, 1.0, 2.0, np.inf]), 2.0, 0.5, 1.0).tolist() == [1.0, 1.0, 0.0, 0.0]
+        alpha = follow(alpha, 0.0, play=0.2, max_change=0.1)
+    assert alpha == 0.0
+    assert [ramp(v, 2.0, 0.5, 1.0) for v in (0.0, 1.0, 1.5, 2.0, np.inf)] == [1.0, 1.0, 0.5, 0.0, 0.0]
 
 
 def test_alpha_is_one_on_training_states_and_falls_to_zero_far_away(tmp_path):
@@ -148,11 +148,12 @@ def test_both_control_paths_give_the_same_guarded_command(tmp_path, guard):
         assert abs(policy.guard_alpha[0] - controller.guard_alpha) < 1e-6
         assert np.all(np.isfinite(got)) and np.all(np.abs(got) <= 1.0)
         alphas.append(controller.guard_alpha)
-        if guard == "end_effector":
-            modes.append(int(controller._guard.fallback.policy.switcher.mode[0]))
+        switcher = controller._guard.fallback.policy.switcher if guard == "end_effector" else None
+        if switcher is not None and len(switcher.mode):  # the fallback runs only while α < 1
+            modes.append(int(switcher.mode[0]))
     assert min(alphas) == 0.0 and alphas[0] == 1.0 and alphas[-1] == 1.0  # handed over and back
     if guard == "end_effector":
-        assert modes[-1] == 0 and 1 in modes  # the mode button switched the fallback's mode, twice
+        assert set(modes) == {0, 1}  # the mode button switched the fallback's mode
 
 
 def test_the_end_effector_fallback_is_the_end_effector_policy_when_alpha_is_zero(tmp_path):

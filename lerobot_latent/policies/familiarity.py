@@ -114,6 +114,8 @@ class Familiarity:
         """Novelty `(T,)` and the nearest training state `(T, d)` (in the standardized metric) of every
         state; a state with a non-finite entry has infinite novelty and itself as its nearest."""
         states = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        if len(states) == 1 and states.shape[1] == len(self.mean):
+            return self._nearest_one(states[0])
         if states.shape[1] != len(self.mean):
             raise ValueError(f"States have {states.shape[1]} dimensions, the training data {len(self.mean)}.")
         finite = np.all(np.isfinite(states), axis=1)
@@ -127,6 +129,14 @@ class Familiarity:
             novelty[finite] = distances / self.scale
             nearest[finite] = self.states[index]
         return novelty, nearest
+
+    def _nearest_one(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`nearest` of one state `(d,)`: the same query, without the batch's overhead (a control step)."""
+        if not np.isfinite(state.dot(state)):
+            return np.array([np.inf]), state[None].copy()
+        distances, index = self.tree.query((state - self.mean) / self.std, k=self.k)
+        index = index if self.k == 1 else index[0]
+        return np.array([np.mean(distances) / self.scale]), self.states[index][None]
 
     def _standardize(self, states: np.ndarray) -> np.ndarray:
         return (states - self.mean) / self.std

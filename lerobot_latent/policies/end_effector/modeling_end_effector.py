@@ -145,13 +145,9 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
         return torch.as_tensor(self.joint_actions(inputs, valid), dtype=torch.float32)
 
-    def joint_actions(
-        self, inputs: dict[str, np.ndarray], valid: np.ndarray, needed: np.ndarray | None = None
-    ) -> np.ndarray:
-        """The actions of `select_action` in float64 (`read_inputs`' arrays; invalid rows zero). The mode
-        and gripper state advance for every valid row; only the `needed` rows (default: all) get their
-        joint velocities computed, the others are zero (the latent_action guard skips the Jacobian while
-        the latent action is fully in control)."""
+    def joint_actions(self, inputs: dict[str, np.ndarray], valid: np.ndarray) -> np.ndarray:
+        """The actions of `select_action` in float64, from `read_inputs`' arrays: the valid rows advance
+        their mode and gripper state, the others get a zero action and keep theirs."""
         twist = self.command_twist(inputs, valid)
         if self._gripper_state is None or len(self._gripper_state) != len(valid):
             self._gripper_state = np.zeros(len(valid))
@@ -160,8 +156,7 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
         n_joints = self.config.n_joints
         action = np.zeros((len(valid), self.config.action_dim))
-        rows = valid if needed is None else valid & needed
-        for row in np.flatnonzero(rows):
+        for row in np.flatnonzero(valid):
             q = inputs["state"][row, :n_joints]
             jac = self.arm.jacobian(q)
             action[row, :n_joints] = joint_velocity(

@@ -48,19 +48,19 @@ PART_BUFFERS = ("states", "mean", "std", "scale", "threshold")
 UNIT_BUFFERS = ("state_scale", "state_offset", "action_scale", "action_offset", "action_low", "action_high")
 
 
-def ramp(novelty: np.ndarray, threshold: float, start: float, end: float) -> np.ndarray:
-    """α* of each novelty: 1 up to `start`·threshold, 0 from `end`·threshold, a smoothstep between."""
-    t = np.clip((np.asarray(novelty, dtype=np.float64) / threshold - start) / (end - start), 0.0, 1.0)
+def ramp(novelty: float, threshold: float, start: float, end: float) -> float:
+    """α* of a novelty: 1 up to `start`·threshold, 0 from `end`·threshold, a smoothstep between."""
+    t = min(max((novelty / threshold - start) / (end - start), 0.0), 1.0)
     return 1.0 - t * t * (3.0 - 2.0 * t)
 
 
-def follow(previous: np.ndarray, target: np.ndarray, play: float, max_change: float) -> np.ndarray:
+def follow(previous: float, target: float, play: float, max_change: float) -> float:
     """The new α: `previous` moved just into `target ± play` (exactly onto 1 or 0 when the target is
     there), by at most `max_change` (module docstring)."""
-    low = np.where(target >= 1.0, 1.0, target - play)
-    high = np.where(target <= 0.0, 0.0, target + play)
-    wanted = np.clip(previous, low, high)
-    return np.clip(previous + np.clip(wanted - previous, -max_change, max_change), 0.0, 1.0)
+    low = 1.0 if target >= 1.0 else target - play
+    high = 0.0 if target <= 0.0 else target + play
+    change = min(max(previous, low), high) - previous
+    return min(max(previous + min(max(change, -max_change), max_change), 0.0), 1.0)
 
 
 class GuardModel(nn.Module):
@@ -184,9 +184,11 @@ class EndEffectorFallback:
             raise ValueError(f"--policy.guard=end_effector: {error}") from None
         self.latent_range = config.latent_range
 
-    def command(self, stick, buttons, state, nearest, valid, needed) -> np.ndarray:
+    def command(self, stick, buttons, state, nearest, rows) -> np.ndarray:
+        """The end_effector policy's actions (action units) for the `rows` (the others: zero, and their
+        mode state unchanged)."""
         inputs = {"stick": stick / self.latent_range, "buttons": buttons, "state": state}
-        return self.policy.joint_actions(inputs, valid, needed)
+        return self.policy.joint_actions(inputs, rows)
 
     def reset(self) -> None:
         self.policy.reset()
@@ -218,7 +220,8 @@ class ReturnFallback:
         self.latent_range, self.seconds = config.latent_range, config.guard_return_s
         self.low, self.high = units["action_low"], units["action_high"]
 
-    def command(self, stick, buttons, state, nearest, valid, needed) -> np.ndarray:
+    def command(self, stick, buttons, state, nearest, rows) -> np.ndarray:
+        """The motion toward `nearest` (action units) for the `rows` (the others: zero)."""
         magnitude = (
             np.minimum(np.sqrt(np.einsum("bi,bi->b", stick, stick)), self.latent_range) / self.latent_range
         )
@@ -228,7 +231,7 @@ class ReturnFallback:
         ratio = np.where(velocity > 0, velocity / np.where(high > 0, high, np.inf), 0.0)
         ratio = np.maximum(ratio, np.where(velocity < 0, velocity / np.where(low < 0, low, -np.inf), 0.0))
         action[:, self.action_entries] = velocity / np.maximum(1.0, ratio.max(axis=1, initial=0.0))[:, None]
-        action[~(valid & needed)] = 0.0
+        action[~rows] = 0.0
         return action
 
     def reset(self) -> None:
@@ -279,19 +282,27 @@ class Guard:
     def step(
         self, stick: np.ndarray, buttons: np.ndarray, state: np.ndarray, valid: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """α `(B,)` and the fallback's command `(B, action_dim)` (action units; zero where α = 1 or the
-        row is not `valid`) for stick inputs, buttons and states (state units) of a batch; advances α
-        and the fallback's state of the valid rows."""
+        """α `(B,)` and the fallback's command `(B, action_dim)` (action units) for stick inputs, buttons
+        and states (state units) of a batch; advances α of the valid rows. The fallback runs (and its
+        mode button acts) only on rows where it has a share of the command (α < 1); elsewhere its
+        command is zero and its state stays as it was."""
         config = self.config
+        first = self.alpha is None or len(self.alpha) != len(valid)
+        if first:
+            self.alpha = np.ones(len(valid))
         novelty, nearest = self.familiarity.nearest(state)
-        target = ramp(novelty, self.familiarity.threshold, config.guard_ramp_start, config.guard_ramp_end)
-        if self.alpha is None or len(self.alpha) != len(valid):
-            self.alpha = np.where(valid, target, 1.0)
-        else:
-            moved = follow(self.alpha, target, config.guard_play, config.guard_max_change)
-            self.alpha = np.where(valid, moved, self.alpha)
+        threshold = self.familiarity.threshold
+        for row in np.flatnonzero(valid):
+            target = ramp(float(novelty[row]), threshold, config.guard_ramp_start, config.guard_ramp_end)
+            previous = float(self.alpha[row])
+            self.alpha[row] = (
+                target if first else follow(previous, target, config.guard_play, config.guard_max_change)
+            )
         alpha = self.alpha.copy()
-        return alpha, self.fallback.command(stick, buttons, state, nearest, valid, alpha < 1.0)
+        sharing = valid & (alpha < 1.0)
+        if not sharing.any():
+            return alpha, np.zeros((len(valid), len(self.units["action_low"])))
+        return alpha, self.fallback.command(stick, buttons, state, nearest, sharing)
 
 
 def in_control(alpha: float) -> str:
