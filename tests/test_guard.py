@@ -21,6 +21,9 @@ from lerobot_latent.foundations.checkpoint_files import CheckpointError
 from lerobot_latent.policies.end_effector import EndEffectorConfig, EndEffectorPolicy
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 from lerobot_latent.policies.latent_action.guard import follow, in_control, ramp
+from lerobot_latent.studies.rollouts import measure
+from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
+from lerobot_latent.teleop.session import announce_hand_over
 from lerobot_latent.training.trainer import train_latent_policy
 from tests.test_pre_restructure_fixture import FIXTURE, commands
 
@@ -268,3 +271,38 @@ def test_guard_settings_that_cannot_work_are_refused():
         LatentActionConfig(guard="end_effector", guard_ramp_start=1.0, guard_ramp_end=0.5)
     with pytest.raises(ValueError, match="guard_task"):
         LatentActionConfig(guard="return")
+
+
+def test_the_env_info_carries_the_policys_alpha_and_trials_count_the_hand_overs(tmp_path):
+    path, _ = guarded_checkpoint(tmp_path / "ckpt", "return")
+    env = PlanarSineEnvConfig(operator_axes=2, guard=str(path)).make_env(with_operator=True)
+    controller = LatentController.from_pretrained(path)
+    observation, info = env.reset(seed=0)
+    alphas = []
+    for step in range(40):
+        command = controller.step(observation["latent"], observation["agent_pos"])
+        assert info["guard_alpha"] == controller.guard_alpha  # the shadow's α is the policy's
+        alphas.append(info["guard_alpha"])
+        observation, _, _, _, info = env.step(command.astype(np.float32))
+    assert alphas[0] < 0.5 <= alphas[-1]  # Sine starts off these data; the return fallback brings it back
+    record = env.get_wrapper_attr("episodes")[-1]
+    trial = measure(record, 0.05)
+    owners = [in_control(a) for a in alphas]
+    assert trial.fallback_share == pytest.approx(np.mean([o == "fallback" for o in owners]))
+    assert trial.hand_overs == sum(a != b for a, b in zip(owners, owners[1:], strict=False))
+    env.close()
+
+
+def test_teleop_prints_each_hand_over(capsys):
+    class Guarded:
+        guard_alpha = np.array([1.0])
+
+    policy, owner, printed = Guarded(), "latent", []
+    for step, alpha in enumerate([1.0, 0.7, 0.45, 0.3, 0.45, 0.6, 1.0]):
+        policy.guard_alpha = np.array([alpha])
+        owner = announce_hand_over(policy, owner, step)
+    printed = capsys.readouterr().out.splitlines()
+    assert printed == [
+        "step 2: the guard hands control to the fallback (α 0.45)",
+        "step 5: the guard hands control to the latent (α 0.60)",
+    ]

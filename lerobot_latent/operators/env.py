@@ -38,11 +38,14 @@ import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from lerobot.configs.policies import PreTrainedConfig
 
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.operator_contract import (
     NoOperatorConfig,
     Operator,
@@ -52,6 +55,8 @@ from lerobot_latent.foundations.operator_contract import (
 )
 from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, DONE, operator_observation
 from lerobot_latent.operators.oracle import InterfaceOracle
+from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.guard import Guard
 
 #: Types of the task's `info` entries an `EpisodeRecord` keeps as its `metrics`.
 SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
@@ -65,6 +70,7 @@ def make_task_env(
     num_modes: int = 1,
     participant: int | None = None,
     render_mode: str | None = None,
+    guard: str | None = None,
     **task_kwargs: Any,
 ) -> gym.Env:
     """The raw task `task_id`, wrapped with an operator unless `operator` is `None` (or type `none`).
@@ -77,6 +83,7 @@ def make_task_env(
         num_modes: Modes of the interface (the mode button cycles them).
         participant: Seed of the participant (see the module docstring).
         render_mode: "rgb_array" or `None`, forwarded to the task.
+        guard: A guarded latent_action checkpoint whose α `info["guard_alpha"]` reports (operator envs).
         **task_kwargs: The task's own arguments.
     """
     if task_id not in gym.registry:
@@ -85,8 +92,27 @@ def make_task_env(
     if operator is None or isinstance(operator, NoOperatorConfig):
         return env
     return OperatorEnv(
-        env, operator, view=view, axes=operator_axes, num_modes=num_modes, participant=participant
+        env,
+        operator,
+        view=view,
+        axes=operator_axes,
+        num_modes=num_modes,
+        participant=participant,
+        guard=guard,
     )
+
+
+def shadow_guard(path: str | Path) -> Guard:
+    """The guard of the latent_action checkpoint at `path`, loaded with the project's safe checks."""
+    folder = Path(path)
+    config = PreTrainedConfig.from_pretrained(folder) if (folder / "config.json").is_file() else None
+    if config is None or config.type != "latent_action" or config.guard == "off":
+        raise ValueError(
+            f"--env.guard={path}: not a latent_action checkpoint with a guard; pass the --policy.path of a "
+            "policy trained with --policy.guard=end_effector|return, or leave --env.guard unset."
+        )
+    refuse_unsafe_processors(folder)
+    return LatentActionPolicy.from_pretrained(folder).guard_runtime()
 
 
 @dataclass
@@ -109,6 +135,8 @@ class EpisodeRecord:
         metrics_max: The largest value of each of those entries over the episode (a bool: whether it
             was ever true), so how far a trial got is known even when it ends in a timeout.
         metrics_min: The smallest value of each over the episode.
+        guard_alpha: With a guard (`guard=`), α per observation: the latent action's share of the
+            command the policy gives at that observation.
     """
 
     participant: int
@@ -123,6 +151,7 @@ class EpisodeRecord:
     metrics: dict[str, float] = field(default_factory=dict)
     metrics_max: dict[str, float] = field(default_factory=dict)
     metrics_min: dict[str, float] = field(default_factory=dict)
+    guard_alpha: list[float] = field(default_factory=list)
 
     @property
     def steps(self) -> int:
@@ -149,6 +178,8 @@ class OperatorEnv(gym.Wrapper):
         axes: Axes of the stick.
         num_modes: Modes of the interface.
         participant: Seed of the participant; `None` takes the first reset's seed.
+        guard: A guarded latent_action checkpoint: its α goes into `info["guard_alpha"]` (a shadow
+            copy of its guard, fed the observed states as the evaluated policy is).
     """
 
     def __init__(
@@ -159,6 +190,7 @@ class OperatorEnv(gym.Wrapper):
         axes: int = 1,
         num_modes: int = 1,
         participant: int | None = None,
+        guard: str | None = None,
     ):
         super().__init__(env)
         if axes < 1 or num_modes < 1:
@@ -178,6 +210,8 @@ class OperatorEnv(gym.Wrapper):
             if getattr(operator, "expert", False)
             else None
         )
+        #: The shadow of the evaluated policy's guard (`guard=`), whose α goes into `info`.
+        self.guard = None if guard is None else shadow_guard(guard)
         self.participant = participant
         self.operator: Operator | None = None
         self.episodes: list[EpisodeRecord] = []
@@ -216,6 +250,8 @@ class OperatorEnv(gym.Wrapper):
         self.operator.reset(self._operator_rng)
         if self.oracle is not None:
             self.oracle.reset()
+        if self.guard is not None:
+            self.guard.reset()
         self.episodes.append(EpisodeRecord(participant=self.participant, seed=seed, goal=self._goal))
         observation, info, done = self._operate(observation, info)
         self._done_pending = done
@@ -248,6 +284,10 @@ class OperatorEnv(gym.Wrapper):
             "participant": self.participant,
         }
         record = self.episodes[-1]
+        if self.guard is not None:
+            state = np.asarray(observation["agent_pos"], dtype=np.float64)[None]
+            info["guard_alpha"] = float(self.guard.update_alpha(state, np.isfinite(state).all(1))[0])
+            record.guard_alpha.append(info["guard_alpha"])
         record.latent.append(command.latent)
         record.buttons.append(command.buttons)
         record.end_effector.append(end_effector)

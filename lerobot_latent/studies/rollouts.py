@@ -29,6 +29,7 @@ from lerobot.scripts.lerobot_eval import eval_policy_all
 from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.operator_contract import Operator
 from lerobot_latent.operators.env import EpisodeRecord
+from lerobot_latent.policies.latent_action.guard import in_control
 from lerobot_latent.tasks.base import LatentTaskConfig
 
 #: Seed of the first participant's first reset; recorded trials start `RECORDED_SEED_OFFSET` later.
@@ -41,7 +42,9 @@ class Trial:
     at the trial's end (`metrics`, from `info`: e.g. Grasp's achieved style) beside its hidden `goal`;
     `metrics_max`/`metrics_min` are each measure's extremes over the trial (how far it got). `success`
     is the study's success (done pressed with the task's check holding); `reached` whether the task's
-    check held at any step of the trial (a success has reached, whatever the field says)."""
+    check held at any step of the trial (a success has reached, whatever the field says). With a guard
+    (`--env.guard`): `fallback_share`, the share of the trial's steps with the fallback in control
+    (α < 0.5), and `hand_overs`, how often control changed hands."""
 
     participant: int
     success: bool
@@ -55,6 +58,8 @@ class Trial:
     metrics_max: dict[str, float] = field(default_factory=dict)
     metrics_min: dict[str, float] = field(default_factory=dict)
     reached: bool = False
+    fallback_share: float = 0.0
+    hand_overs: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "reached", bool(self.reached or self.success))
@@ -117,7 +122,17 @@ def measure(record: EpisodeRecord, dt: float) -> Trial:
         metrics_max=dict(record.metrics_max),
         metrics_min=dict(record.metrics_min),
         reached=bool(any(record.success)),
+        **guard_measures(record.guard_alpha[:-1]),
     )
+
+
+def guard_measures(alphas: list[float]) -> dict:
+    """The share of steps under the fallback and the hand-overs, from α at each step the policy acted."""
+    owners = [in_control(alpha) for alpha in alphas]
+    return {
+        "fallback_share": float(np.mean([owner == "fallback" for owner in owners])) if owners else 0.0,
+        "hand_overs": sum(a != b for a, b in zip(owners, owners[1:], strict=False)),
+    }
 
 
 def run_condition(

@@ -56,6 +56,10 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
         participant: Seed of the simulated participant. `None`: each env instance takes the seed of its
             first `reset(seed=...)` (lerobot-eval's sub-env i of batch size B, start seed S, is participant
             S + i and keeps its operator for every batch).
+        guard: A `latent_action` checkpoint with a guard (`--policy.guard`, docs/guard.md), normally the
+            evaluated `--policy.path`: the env keeps a shadow copy of its familiarity model and reports
+            its α (which depends on the states alone, so it is the policy's) as `info["guard_alpha"]`.
+            `None`: no α in `info`.
     """
 
     episode_length: int = 100
@@ -65,6 +69,7 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
     operator_axes: int = 1
     num_modes: int = 1
     participant: int | None = None
+    guard: str | None = None
 
     def __post_init__(self):
         if self.render_mode not in (None, "rgb_array"):
@@ -117,6 +122,7 @@ class LatentTaskConfig(EnvConfig, abc.ABC):
             "operator_axes": self.operator_axes,
             "num_modes": self.num_modes,
             "participant": self.participant,
+            "guard": self.guard,
         }
 
     @property

@@ -101,10 +101,15 @@ def log_step(
 
 
 def draw_overlay(
-    frame: np.ndarray, stick: np.ndarray, buttons: np.ndarray, mode: tuple[int, int] | None
+    frame: np.ndarray,
+    stick: np.ndarray,
+    buttons: np.ndarray,
+    mode: tuple[int, int] | None,
+    control: str | None = None,
 ) -> np.ndarray:
-    """`frame` with the stick input (a dot in a circle; a bar for a one-axis stick), the gripper button
-    and, for interfaces with modes, the active mode drawn into its bottom-left corner."""
+    """`frame` with the stick input (a dot in a circle; a bar for a one-axis stick), the gripper button,
+    for interfaces with modes the active mode and, for a guarded policy, who is in control (`control`,
+    e.g. "fallback α 0.20") drawn into its bottom-left corner."""
     image = Image.fromarray(np.ascontiguousarray(frame[..., :3], dtype=np.uint8))
     draw = ImageDraw.Draw(image)
     height = image.height
@@ -125,6 +130,8 @@ def draw_overlay(
     label = {1: "close", -1: "open"}.get(int(np.sign(np.round(buttons[GRIPPER]))), "")
     if mode is not None:
         label = f"mode {mode[0] + 1}/{mode[1]} {label}"
+    if control is not None:
+        label = f"{control} {label}"
     if label:
         position = (left + size + 8, top + size - 12)
         draw.rectangle(draw.textbbox(position, label.strip()), fill=(0, 0, 0))

@@ -15,6 +15,9 @@ wrapper places it (`operator_observation`), and the done button ends the episode
 LeRobot's observation path (`preprocess_observation`, env and policy preprocessors), `select_action`,
 the postprocessor (which clips) and a final check against the env's action space.
 
+A policy with a guard (`--policy.guard`, docs/guard.md) prints every hand-over ("step 41: the guard
+hands control to the fallback (α 0.40)" and back), and `--overlay=true` shows who is in control.
+
 Outputs in `--output_dir`: `session.mp4` (the rendered frames, `--video=true`, with the stick and mode
 drawn in with `--overlay=true`) and, with `--record=true`, a LeRobotDataset in `dataset/` holding state,
 environment state, action, `observation.latent` and `observation.buttons`. Ctrl-C (or SIGTERM) stops after
@@ -55,6 +58,7 @@ from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
 from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.policies.latent_action.guard import in_control
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -311,7 +315,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             frame = env.call("render")[0] if rendering else None
             if cfg.video:
                 frames.append(overlaid(cfg, frame, observation, policy))
-            done, success, episode_steps = False, False, 0
+            done, success, episode_steps, owner = False, False, 0, "latent"
             gone = device is not None and device.lost
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
@@ -320,6 +324,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                 batch = pre(env_pre(add_envs_task(env, batch)))
                 with torch.inference_mode():
                     action = post(policy.select_action(batch))
+                owner = announce_hand_over(policy, owner, episode_steps)
                 action = env_post({ACTION: action})[ACTION].to("cpu").numpy()
                 action = safe_action(action[0], env.single_action_space)
                 if dataset is not None:
@@ -374,13 +379,35 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     )
 
 
+def guard_control(policy: Any) -> tuple[str, float] | None:
+    """Who drives the arm under a guarded policy after its last step (`in_control`) and α; `None`
+    without a guard or before its first step."""
+    alpha = getattr(policy, "guard_alpha", None)
+    return None if alpha is None else (in_control(float(alpha[0])), float(alpha[0]))
+
+
+def announce_hand_over(policy: Any, owner: str, step: int) -> str:
+    """Print a hand-over of a guarded policy (the guard takes over, or gives the latent action back);
+    return who is in control now."""
+    control = guard_control(policy)
+    if control is None or control[0] == owner:
+        return owner
+    tqdm.write(f"step {step}: the guard hands control to the {control[0]} (α {control[1]:.2f})")
+    return control[0]
+
+
 def overlaid(
     cfg: TeleopConfig, frame: np.ndarray, observation: dict[str, np.ndarray], policy: Any
 ) -> np.ndarray:
-    """The video frame, with the stick input and the active mode drawn in if `--overlay=true`."""
+    """The video frame, with the stick input, the active mode and (guarded policies) who is in control
+    drawn in if `--overlay=true`."""
     if not cfg.overlay:
         return frame
-    return draw_overlay(frame, observation["latent"][0], observation["buttons"][0], active_mode(policy))
+    control = guard_control(policy)
+    label = None if control is None else f"{control[0]} α {control[1]:.2f}"
+    return draw_overlay(
+        frame, observation["latent"][0], observation["buttons"][0], active_mode(policy), label
+    )
 
 
 @parser.wrap()

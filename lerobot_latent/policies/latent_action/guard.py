@@ -279,13 +279,10 @@ class Guard:
         branch.fallback = self.fallback.branch(rows, mode)
         return branch
 
-    def step(
-        self, stick: np.ndarray, buttons: np.ndarray, state: np.ndarray, valid: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """α `(B,)` and the fallback's command `(B, action_dim)` (action units) for stick inputs, buttons
-        and states (state units) of a batch; advances α of the valid rows. The fallback runs (and its
-        mode button acts) only on rows where it has a share of the command (α < 1); elsewhere its
-        command is zero and its state stays as it was."""
+    def update_alpha(self, state: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance α of the `valid` rows for states `(B, d)` (state units); return α `(B,)` and the
+        nearest training state of each row. α depends on the states alone (a shadow fed the same
+        states, as the env's `info["guard_alpha"]` is, has the policy's α)."""
         config = self.config
         first = self.alpha is None or len(self.alpha) != len(valid)
         if first:
@@ -298,7 +295,16 @@ class Guard:
             self.alpha[row] = (
                 target if first else follow(previous, target, config.guard_play, config.guard_max_change)
             )
-        alpha = self.alpha.copy()
+        return self.alpha.copy(), nearest
+
+    def step(
+        self, stick: np.ndarray, buttons: np.ndarray, state: np.ndarray, valid: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """α `(B,)` and the fallback's command `(B, action_dim)` (action units) for stick inputs, buttons
+        and states (state units) of a batch; advances α of the valid rows. The fallback runs (and its
+        mode button acts) only on rows where it has a share of the command (α < 1); elsewhere its
+        command is zero and its state stays as it was."""
+        alpha, nearest = self.update_alpha(state, valid)
         sharing = valid & (alpha < 1.0)
         if not sharing.any():
             return alpha, np.zeros((len(valid), len(self.units["action_low"])))
