@@ -279,7 +279,7 @@ def test_the_env_info_carries_the_policys_alpha_and_trials_count_the_hand_overs(
     controller = LatentController.from_pretrained(path)
     observation, info = env.reset(seed=0)
     alphas = []
-    for step in range(40):
+    for _ in range(40):
         command = controller.step(observation["latent"], observation["agent_pos"])
         assert info["guard_alpha"] == controller.guard_alpha  # the shadow's α is the policy's
         alphas.append(info["guard_alpha"])
