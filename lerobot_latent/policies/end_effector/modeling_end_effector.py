@@ -143,6 +143,11 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         valid = np.all(
             [np.isfinite(value).reshape(len(value), -1).all(-1) for value in inputs.values()], axis=0
         )
+        return torch.as_tensor(self.joint_actions(inputs, valid), dtype=torch.float32)
+
+    def joint_actions(self, inputs: dict[str, np.ndarray], valid: np.ndarray) -> np.ndarray:
+        """The actions of `select_action` in float64, from `read_inputs`' arrays: the valid rows advance
+        their mode and gripper state, the others get a zero action and keep theirs."""
         twist = self.command_twist(inputs, valid)
         if self._gripper_state is None or len(self._gripper_state) != len(valid):
             self._gripper_state = np.zeros(len(valid))
@@ -160,7 +165,7 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             if self.config.has_gripper:
                 action[row, -1] = self._gripper_state[row]
         action[~np.isfinite(action).all(-1)] = 0.0
-        return torch.as_tensor(action, dtype=torch.float32)
+        return action
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Any], **kwargs) -> Tensor:
