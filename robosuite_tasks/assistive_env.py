@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 from robosuite.controllers import load_composite_controller_config
+from robosuite.controllers.parts.generic.joint_vel import JointVelocityController
+from robosuite.controllers.parts.gripper.simple_grip import SimpleGripController
 from robosuite.environments.base import REGISTERED_ENVS
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
@@ -18,6 +20,9 @@ from robosuite_tasks.descriptions import VectorLayout
 
 #: Gripper command that keeps the fingers closed on the held tool (robosuite's Panda gripper: -1 opens).
 GRIPPER_CLOSED = 1.0
+#: The part controllers whose torques read only the joint state, the goal and `qfrc_bias` (not the
+#: end-effector reference data, Jacobians or mass matrix that robosuite refreshes every substep).
+SUBSTEP_CONTROLLERS = (JointVelocityController, SimpleGripController)
 
 
 def joint_velocity_controller_config(max_joint_velocity: float) -> dict:
@@ -118,6 +123,8 @@ class AssistiveEnv(ManipulationEnv):
         self.start_noise = float(start_noise)
         self.table_full_size = table_full_size
         self.table_offset = np.array((0.0, 0.0, 0.8))
+        #: What `_pre_action` runs between policy steps (set at each policy step).
+        self._substep_parts: list[tuple] | None = None
         super().__init__(
             robots="Panda",
             controller_configs=joint_velocity_controller_config(max_joint_velocity),
@@ -231,6 +238,42 @@ class AssistiveEnv(ManipulationEnv):
             name="task_state", sensor=task_state, sampling_rate=self.control_freq
         )
         return observables
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        """robosuite's own control at a policy step; between policy steps (the other substeps of one
+        `step`) the same part controllers compute the same torques from the fresh joint state, without
+        the work only a policy step's bookkeeping reads: robosuite's `Controller.update` would also
+        recompute the end-effector reference pose, velocities and Jacobians and the mass matrix every
+        substep, which these controllers never read (the next policy step refreshes them), and check
+        the action's size three times. Identical commands, so identical physics
+        (tests/test_robosuite_tasks.py compares the states bit for bit)."""
+        if policy_step or self._substep_parts is None:
+            super()._pre_action(action, policy_step)
+            self._substep_parts = self._lean_substep_parts()
+            return
+        data = self.sim.data
+        for controller, actuators, low, high in self._substep_parts:
+            controller.joint_pos = np.array(data.qpos[controller.qpos_index])
+            controller.joint_vel = np.array(data.qvel[controller.qvel_index])
+            controller.new_update = False  # the state is set: `run_controller`'s update is a no-op
+            data.ctrl[actuators] = np.clip(controller.run_controller(), low, high)
+
+    def _lean_substep_parts(self) -> list[tuple] | None:
+        """Every enabled part controller of the robot with its actuators and their control range, as
+        `FixedBaseRobot.control` applies them; `None` (robosuite's path every substep) unless every
+        one is a `SUBSTEP_CONTROLLERS` type."""
+        robot = self.robots[0]
+        controllers = robot.composite_controller.part_controllers
+        parts = []
+        for name, controller in controllers.items():
+            if not robot._enabled_parts.get(name, False):
+                continue
+            if type(controller) not in SUBSTEP_CONTROLLERS:
+                return None
+            actuators = np.asarray(robot._ref_actuators_indexes_dict[name])
+            low, high = self.sim.model.actuator_ctrlrange[actuators].T
+            parts.append((controller, actuators, np.array(low), np.array(high)))
+        return parts
 
     def perturb_start(self) -> None:
         """Add Gaussian noise of `start_noise` rad to every arm joint of the (home) start, clipped to the

@@ -72,6 +72,32 @@ def test_reset_is_deterministic_for_a_seed(task):
     assert not np.array_equal(rollout(11), rollout(12))
 
 
+def test_the_lean_substeps_command_exactly_what_robosuites_control_does(task, monkeypatch):
+    """`AssistiveEnv._pre_action` between policy steps: the same states, bit for bit, as robosuite's own
+    control every substep (random arm velocities and gripper presses, so the gripper moves in Grasp)."""
+    _, _, env = task
+    task_env = env.unwrapped.task_env
+    rng = np.random.default_rng(3)
+    actions = np.c_[rng.uniform(-1, 1, size=(12, 7)), rng.choice([-1.0, 1.0], size=12)]
+
+    def rollout():
+        env.reset(seed=5)
+        states = []
+        for action in actions:
+            observation, *_ = env.step(action)
+            data = task_env.sim.data
+            states.append(np.concatenate([data.qpos, data.qvel, data.ctrl, observation["environment_state"]]))
+        return np.array(states)
+
+    lean = rollout()
+    assert task_env._substep_parts  # the lean path ran
+    monkeypatch.setattr(task_env, "_lean_substep_parts", lambda: None)
+    robosuites = rollout()
+    assert task_env._substep_parts is None
+    np.testing.assert_array_equal(lean, robosuites)
+    assert np.abs(np.diff(lean[:, : len(task_env.arm_qpos_indexes)], axis=0)).max() > 1e-3  # it moved
+
+
 @pytest.mark.parametrize(
     ("action", "message"),
     [
