@@ -22,7 +22,8 @@ from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint, saved_training
-from lerobot_latent.studies.rollouts import Trial, read_trials, run_condition, write_trials
+from lerobot_latent.studies.parallel import run_conditions
+from lerobot_latent.studies.rollouts import Trial, read_trials, write_trials
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.stick_alignment import ALIGNMENT_TASKS, align
@@ -60,7 +61,8 @@ class EatingSettings:
             validation population (`scripts/eating_recipe.py --seed=1000`, docs/studies.md).
         relabel_sigma: The relabeling's state noise, rad.
         relabel_horizon: The relabeling's look-ahead, steps.
-        workers: Recording processes.
+        workers: Processes: of the recording, and of the conditions (one condition per process at a
+            time; the trials do not depend on it).
     """
 
     participants: int = 10
@@ -155,22 +157,37 @@ def eating_conditions(
 ) -> dict[str, list[Trial]]:
     """Every condition with the same participants; returns the recorded trials per condition.
 
-    With `output_dir`, each finished condition's trials are kept in `output_dir/conditions/<name>.json`,
-    and a condition found there is not run again (`--resume=true`).
+    The conditions run in `settings.workers` processes (`studies.parallel`). With `output_dir`, each
+    finished condition's trials are kept in `output_dir/conditions/<name>.json`, and a condition found
+    there is not run again (`--resume=true`).
     """
-    trials = {}
-    for condition in tqdm(CONDITIONS, desc="eating study", unit="condition"):
+    trials, jobs = {}, []
+    for condition in CONDITIONS:
         path, num_modes = checkpoints[condition]
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
         )
-        saved = None if output_dir is None else output_dir / "conditions" / f"{condition}.json"
+        saved = _saved(output_dir, condition)
         if saved is not None and saved.is_file():  # finished by an earlier run (`--resume=true`)
             trials[condition] = read_trials(saved)
             continue
-        trials[condition] = run_condition(
-            env_cfg, path, settings.participants, settings.familiarization, settings.trials, start_seed=seed
-        )
-        if saved is not None:
-            write_trials(trials[condition], saved)
-    return trials
+        sizes = {
+            "participants": settings.participants,
+            "familiarization": settings.familiarization,
+            "trials": settings.trials,
+            "start_seed": seed,
+        }
+        jobs.append((condition, env_cfg, path, sizes))
+    progress = tqdm(total=len(CONDITIONS), initial=len(trials), desc="eating study", unit="condition")
+    for condition, condition_trials in run_conditions(jobs, settings.workers):
+        trials[condition] = condition_trials
+        if output_dir is not None:
+            write_trials(condition_trials, _saved(output_dir, condition))
+        progress.update()
+    progress.close()
+    return {condition: trials[condition] for condition in CONDITIONS}
+
+
+def _saved(output_dir: Path | None, condition: str) -> Path | None:
+    """Where a finished condition's trials are kept (`--resume=true`)."""
+    return None if output_dir is None else output_dir / "conditions" / f"{condition}.json"
