@@ -92,16 +92,20 @@ class MujocoKinematics(Kinematics):
         saved = {name: np.array(getattr(data, name)) for name in ("qpos", *KINEMATIC_FIELDS)}
         joints = task.arm_qpos_indexes
         limit = task.max_joint_velocity
+        rows = np.vstack([np.zeros(len(joints)), np.clip(actions[:, : len(joints)], -limit, limit)])
+        # Equal rows (a switch's dwell, the zero input) move the arm alike: each distinct one is run once.
+        distinct, inverse = np.unique(rows, axis=0, return_inverse=True)
         try:
             positions = []
-            for row in (np.zeros(len(joints)), *np.clip(actions[:, : len(joints)], -limit, limit)):
+            for row in distinct:
                 data.qpos[joints] = saved["qpos"][joints] + row * env.dt
                 mujoco.mj_kinematics(model, data)
                 positions.append(np.asarray(view.position(env), dtype=np.float64))
         finally:
             for name, value in saved.items():
                 getattr(data, name)[...] = value
-        return np.stack(positions[1:]) - positions[0]
+        moved = np.stack(positions)[inverse.reshape(-1)]
+        return moved[1:] - moved[0]
 
 
 def kinematics_of(env: gym.Env) -> Kinematics:

@@ -10,6 +10,7 @@ by `reset()`.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,21 @@ def to_rows(value: Any, key: str, width: int) -> np.ndarray:
     if array.ndim != 2 or array.shape[1] != width:
         raise ValueError(f"'{key}' must have {width} entries per row, got shape {array.shape}.")
     return array
+
+
+class RowCache:
+    """`function(q)` computed once per distinct `q` (by value): the rows of a batch that share a state (the
+    candidate inputs of one probe, `branch`) share its kinematics, exactly as if each computed its own."""
+
+    def __init__(self, function: Callable[[np.ndarray], np.ndarray]):
+        self.function = function
+        self.values: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        key = np.ascontiguousarray(q).tobytes()
+        if key not in self.values:
+            self.values[key] = self.function(q)
+        return self.values[key]
 
 
 class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
@@ -151,9 +167,9 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         )
         n_joints = self.config.n_joints
         action = np.zeros((len(valid), self.config.action_dim))
+        jacobians = RowCache(self.arm.jacobian)  # a probe's rows share one state
         for row in np.flatnonzero(valid):
-            q = inputs["state"][row, :n_joints]
-            jac = self.arm.jacobian(q)
+            jac = jacobians(inputs["state"][row, :n_joints])
             action[row, :n_joints] = joint_velocity(
                 jac, twist[row], self.config.damping, self.config.max_joint_velocity
             )

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from lerobot_latent.policies.end_effector.modeling_end_effector import EndEffectorPolicy, to_rows
+from lerobot_latent.policies.end_effector.modeling_end_effector import EndEffectorPolicy, RowCache, to_rows
 from lerobot_latent.policies.shared_autonomy.belief import assistive_velocity, update_belief
 from lerobot_latent.policies.shared_autonomy.configuration_shared_autonomy import SharedAutonomyConfig
 
@@ -64,8 +64,9 @@ class SharedAutonomyPolicy(EndEffectorPolicy):
         if self.belief.shape[0] != batch_size:
             self.belief = np.full((batch_size, config.num_goals), 1.0 / config.num_goals)
         points = np.zeros((batch_size, d))
+        point = RowCache(self.arm.point)
         for row in np.flatnonzero(valid):
-            points[row] = self.arm.point(inputs["state"][row, : config.n_joints])
+            points[row] = point(inputs["state"][row, : config.n_joints])
         goals = np.where(valid[:, None, None], inputs["goals"], 0.0)
         updated = update_belief(
             self.belief,
