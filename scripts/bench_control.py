@@ -5,6 +5,7 @@ the original authors' (tensor from NumPy, cat, decoder, back to NumPy) and LeRob
 preprocessor → `select_action` → postprocessor pipeline. Target: p50 ≤ 15 µs and p99 ≤ 40 µs.
 
     python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000]
+    python scripts/bench_control.py --smoke    # tiny sizes (seconds), as CI runs it: not a measurement
 """
 
 import argparse
@@ -20,6 +21,15 @@ from lerobot.policies.factory import make_pre_post_processors
 from lerobot_latent import LatentController
 from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+
+#: The paths timed, ours first and the baselines beside it (what the smoke test looks for in the output).
+FIGURES = (
+    "LatentController.step (ours)",
+    "eager torch decoder loop (baseline)",
+    "LeRobot pre → select_action → post",
+)
+#: What `--smoke` changes (flags given explicitly still win).
+SMOKE = {"calls": 200}
 
 
 def paper_size_checkpoint(directory: str) -> str:
@@ -61,6 +71,9 @@ def main() -> None:
         "--checkpoint", help="latent_action pretrained_model folder (default: paper-size cVAE)"
     )
     parser.add_argument("--calls", type=int, default=20_000)
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -88,10 +101,11 @@ def main() -> None:
         )
         return checkpoint.postprocessor(policy.select_action(batch))
 
+    ours, eager, pipeline = FIGURES
     rows = [
-        ("LatentController.step (ours)", latencies_us(lambda: controller.step(z, q), args.calls)),
-        ("eager torch decoder loop (baseline)", latencies_us(eager_torch, args.calls)),
-        ("LeRobot pre → select_action → post", latencies_us(lerobot_pipeline, max(args.calls // 10, 100))),
+        (ours, latencies_us(lambda: controller.step(z, q), args.calls)),
+        (eager, latencies_us(eager_torch, args.calls)),
+        (pipeline, latencies_us(lerobot_pipeline, max(args.calls // 10, 100))),
     ]
     print(
         f"decoder: {config.model}, {config.num_layers} linear layers of width {config.hidden_dim}, 1 thread"

@@ -11,6 +11,7 @@ and action, one torch thread. Training data are random (the cost of a step does 
 On a machine whose speed drifts, compare the two columns of one run, not runs.
 
     .venv/bin/python scripts/bench_layers.py [--model=cvae] [--rounds=9] [--steps=200]
+    .venv/bin/python scripts/bench_layers.py --smoke    # tiny sizes (seconds), as CI runs it
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from lerobot_latent.training import ensemble
 MEMBERS, ROWS, BATCH, JOINTS = 5, 9000, 512, 5
 #: The new way, as imported (the plain way replaces both while it is timed).
 NEW_FORWARD, NEW_OPTIMIZER = TanhMLP.forward, ensemble.build_optimizer
+#: The figures printed, the new way beside the plain way (what the smoke test looks for in the output).
+FIGURES = ("CPU ms per training step",)
+#: What `--smoke` changes (flags given explicitly still win): both orders of the alternation, 3 steps.
+SMOKE = {"rounds": 2, "steps": 3}
 
 
 def ms_per_step(policies: list[LatentActionPolicy], batches: list[dict], steps: int, new: bool) -> float:
@@ -58,6 +63,9 @@ def main() -> None:
     parser.add_argument("--model", choices=[m for m in MODELS if m != "pca"], default="cvae")
     parser.add_argument("--rounds", type=int, default=9, help="alternating rounds of both ways")
     parser.add_argument("--steps", type=int, default=200, help="training steps per round and way")
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     for name in ("rounds", "steps"):
         if getattr(args, name) < 1:
@@ -79,7 +87,7 @@ def main() -> None:
             times[new].append(ms_per_step(policies, batches, args.steps, new))
     new, plain = statistics.median(times[True]), statistics.median(times[False])
     print(
-        f"{args.model} ×{MEMBERS}, batch {BATCH}: CPU ms per training step, median of {args.rounds} rounds "
+        f"{args.model} ×{MEMBERS}, batch {BATCH}: {FIGURES[0]}, median of {args.rounds} rounds "
         f"(range): new {new:.2f} ({min(times[True]):.2f}–{max(times[True]):.2f}), plain {plain:.2f} "
         f"({min(times[False]):.2f}–{max(times[False]):.2f}); new/plain {new / plain:.2f}"
     )

@@ -12,6 +12,10 @@ paths of one run, not runs.
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_reproduce.py --task=planar_reach \
         --model=cvae --seeds=10
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_reproduce.py --smoke    # as CI runs it
+
+`--smoke` shrinks every size (seeds, pairs, steps and the evaluation) so that the run takes seconds: its
+figures are not measurements.
 """
 
 from __future__ import annotations
@@ -35,6 +39,20 @@ from lerobot_latent.evaluation.pipeline import Job, TrainSettings, record_task, 
 from lerobot_latent.evaluation.tasks import TASKS  # noqa: E402
 from lerobot_latent.policies.latent_action.configuration_latent_action import MODELS  # noqa: E402
 
+#: The figures printed, the new way beside the old one (what the smoke test looks for in the output).
+FIGURES = ("one by one (old)", "ensemble (new)")
+#: What `--smoke` changes (flags given explicitly still win), and its evaluation.
+SMOKE = {"seeds": 2, "num_pairs": 200, "steps": 20}
+SMOKE_EVALUATION = EvalSettings(
+    control_pairs=8,
+    control_iterations=5,
+    consistency_states=3,
+    consistency_grid=5,
+    disentanglement_states=3,
+    reach_goals=3,
+    reach_grid=5,
+)
+
 
 def timed(job: Job) -> tuple[float, float, list]:
     """Wall seconds, CPU seconds of this process and the measured values of `run_job(job)`."""
@@ -50,7 +68,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10, help="seeds of the job")
     parser.add_argument("--num_pairs", type=int, default=10_000, help="pairs recorded for the dataset")
     parser.add_argument("--steps", type=int, default=2500, help="training steps")
+    parser.add_argument(
+        "--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}, a small evaluation"
+    )
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
+    evaluation = SMOKE_EVALUATION if args.smoke else EvalSettings()
     torch.set_num_threads(1)
     datasets.disable_progress_bars()
     with tempfile.TemporaryDirectory(prefix="bench_reproduce_") as tmp:
@@ -63,16 +87,16 @@ def main() -> None:
             seeds=tuple(range(args.seeds)),
             dataset_root=root,
             train=TrainSettings(steps=args.steps),
-            evaluation=EvalSettings(),
+            evaluation=evaluation,
         )
-        one_by_one = dataclasses.replace(base, ensemble=False, evaluation=EvalSettings(control_folded=False))
+        unfolded = dataclasses.replace(evaluation, control_folded=False)
+        one_by_one = dataclasses.replace(base, ensemble=False, evaluation=unfolded)
         old_wall, old_cpu, old = timed(one_by_one)
         new_wall, new_cpu, new = timed(base)
     print(f"{args.task} {args.model}, {args.seeds} seeds, {args.steps} steps:")
-    print(f"  one by one (old): {old_wall:7.1f} s wall, {old_cpu:7.1f} s CPU")
+    print(f"  {FIGURES[0]}: {old_wall:7.1f} s wall, {old_cpu:7.1f} s CPU")
     print(
-        f"  ensemble (new):   {new_wall:7.1f} s wall, {new_cpu:7.1f} s CPU "
-        f"({old_wall / new_wall:.2f}x faster)"
+        f"  {FIGURES[1]}:   {new_wall:7.1f} s wall, {new_cpu:7.1f} s CPU ({old_wall / new_wall:.2f}x faster)"
     )
     for (_, _, seed, a), (_, _, _, b) in zip(old, new, strict=True):
         shown = ", ".join(f"{name} {a[name]:.3g}/{b[name]:.3g}" for name in ("test_mse", "control_error"))

@@ -7,6 +7,10 @@ measured per object (env.step, and a recording against its raw env.step).
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_robosuite.py
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_robosuite.py --cook --steps=300
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_robosuite.py --smoke    # as CI runs it
+
+`--smoke` runs the default benchmarks (not `--cook`) at tiny sizes, in seconds: its figures are not
+measurements.
 """
 
 from __future__ import annotations
@@ -34,6 +38,18 @@ from lerobot_latent.tasks.robosuite import (  # noqa: E402
     RobosuiteGraspConfig,
 )
 from robosuite_tasks.assistive_env import joint_velocity_controller_config  # noqa: E402
+
+#: The figures printed beside their baselines (Lift, raw env.step, 1 worker) (what the smoke test looks
+#: for in the output of the default run).
+FIGURES = (
+    "env.step Lift",
+    "env.step Feed",
+    "record Grasp",
+    "record Feed, 1 worker",
+    "record Feed, 2 workers",
+)
+#: What `--smoke` changes (flags given explicitly still win): 2 Feed episodes, one per worker of two.
+SMOKE = {"steps": 20, "episodes": 2, "grasp_episodes": 1, "objects": ["drill"]}
 
 
 def step_rate(name: str, steps: int, **task_kwargs) -> tuple[float, float]:
@@ -90,11 +106,17 @@ def main() -> None:
     parser.add_argument(
         "--grasp_episodes", type=int, default=60, help="Grasp episodes per recording (60: 6600 frames)"
     )
+    parser.add_argument(
+        "--objects", nargs="+", choices=GRASP_VARIANTS, default=list(GRASP_VARIANTS), help="Grasp objects"
+    )
     parser.add_argument("--skip_feed_recording", action="store_true", help="only record Grasp")
     parser.add_argument(
         "--cook", action="store_true", help="benchmark robosuite_cook only (--steps steps, --cook_episodes)"
     )
     parser.add_argument("--cook_episodes", type=int, default=3, help="apple episodes recorded with --cook")
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
 
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
@@ -103,7 +125,7 @@ def main() -> None:
         print(f"load average at end: {os.getloadavg()[0]:.2f}")
         return
     both = {name: step_rate(name, args.steps) for name in ("Lift", "Feed", "Pour")}
-    both |= {f"Grasp {v}": step_rate("Grasp", args.steps, task_variant=v) for v in GRASP_VARIANTS}
+    both |= {f"Grasp {v}": step_rate("Grasp", args.steps, task_variant=v) for v in args.objects}
     rates = {name: wall for name, (wall, _) in both.items()}
     for name, rate in rates.items():
         print(f"env.step {name:12s}: {rate:7.1f} steps/s  ({rate / rates['Lift']:.2f} x Lift)")
@@ -112,7 +134,7 @@ def main() -> None:
     try:
         grasp = {
             v: record_rate(tmp / f"grasp_{v}", args.grasp_episodes, 1, RobosuiteGraspConfig(task_variant=v))
-            for v in GRASP_VARIANTS
+            for v in args.objects
         }
         if not args.skip_feed_recording:
             single, single_time, single_cpu = record_rate(tmp / "w1", args.episodes, workers=1)

@@ -13,11 +13,16 @@ The operator is a light scripted one (a smooth random stick wave) unless `--oper
 (e.g. `rational`) is given, so the default measures the loop rather than an operator model.
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py --smoke    # as CI runs it
+
+`--smoke` shrinks the sizes (one sub-env, the fewest episodes, a few training steps) so that the run
+takes seconds: its figures are not measurements.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import tempfile
 import time
@@ -47,6 +52,11 @@ from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
 from lerobot_latent.training.train import FastTrainConfig, save_run  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 
+#: The three rates printed per task, the raw env's first (what the smoke test looks for in the output).
+FIGURES = ("raw env", "+ operator", "lerobot rollout")
+#: What `--smoke` changes (flags given explicitly still win).
+SMOKE = {"batch_size": 1, "planar_episodes": 2, "feed_episodes": 2, "train_steps": 10, "rollout_steps": 10}
+
 
 class WaveOperator(Operator):
     """A smooth random stick wave that never presses a button."""
@@ -69,12 +79,12 @@ class WaveOperatorConfig(OperatorConfig):
         return WaveOperator(axes)
 
 
-def checkpoint(cfg: LatentTaskConfig, root: Path, episodes: int) -> Path:
+def checkpoint(cfg: LatentTaskConfig, root: Path, episodes: int, steps: int) -> Path:
     """Record `episodes` demonstrations and save a briefly trained cAE with `latent_dim = operator_axes`."""
     data = DatasetRecordConfig(repo_id=f"local/{cfg.type}", root=str(root / "data"), num_episodes=episodes)
     dataset = record_dataset(RecordConfig(env=cfg, dataset=data))
     policy_cfg = LatentActionConfig(model="cae", latent_dim=cfg.operator_axes)
-    result = train_latent_policy(policy_cfg, dataset, steps=200, batch_size=128, progress=False)
+    result = train_latent_policy(policy_cfg, dataset, steps=steps, batch_size=128, progress=False)
     run = FastTrainConfig(dataset=DatasetConfig(repo_id=data.repo_id), policy=result.policy.config)
     return save_run(result, root / "run", run)
 
@@ -94,8 +104,13 @@ def replay_rate(cfg: LatentTaskConfig, actions: np.ndarray, seeds: list[int], wi
     return actions.shape[0] * actions.shape[1] / elapsed
 
 
-def bench(cfg: LatentTaskConfig, root: Path, episodes: int, batch_size: int) -> dict[str, float]:
-    path = checkpoint(cfg, root, episodes)
+def bench(
+    cfg: LatentTaskConfig, root: Path, episodes: int, batch_size: int, steps: int, rollout_steps: int | None
+) -> dict[str, float]:
+    """The three rates (module docstring) of rollouts `rollout_steps` long (`None`: whole episodes)."""
+    path = checkpoint(cfg, root, episodes, steps)
+    if rollout_steps is not None:
+        cfg = dataclasses.replace(cfg, episode_length=rollout_steps)
     policy = get_policy_class("latent_action").from_pretrained(path)
     pre, post = make_pre_post_processors(
         policy.config,
@@ -111,10 +126,11 @@ def bench(cfg: LatentTaskConfig, root: Path, episodes: int, batch_size: int) -> 
     elapsed = time.perf_counter() - start
     vec.close()
     actions = data[ACTION].numpy()
+    raw, operator, lerobot = FIGURES
     return {
-        "raw env": replay_rate(cfg, actions, seeds, with_operator=False),
-        "+ operator": replay_rate(cfg, actions, seeds, with_operator=True),
-        "lerobot rollout": actions.shape[0] * actions.shape[1] / elapsed,
+        raw: replay_rate(cfg, actions, seeds, with_operator=False),
+        operator: replay_rate(cfg, actions, seeds, with_operator=True),
+        lerobot: actions.shape[0] * actions.shape[1] / elapsed,
     }
 
 
@@ -122,18 +138,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--operator", default="bench_wave", help="operator type (e.g. rational)")
     parser.add_argument("--batch_size", type=int, default=4, help="sub-envs of the rollout's vector env")
+    parser.add_argument("--planar_episodes", type=int, default=10, help="planar_sine episodes recorded")
+    parser.add_argument("--feed_episodes", type=int, default=2, help="robosuite_feed episodes recorded")
+    parser.add_argument("--train_steps", type=int, default=200, help="training steps of each cAE")
+    parser.add_argument("--rollout_steps", type=int, help="steps per rollout (default: the task's episode)")
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     torch.set_num_threads(1)
     operator = OperatorConfig.get_choice_class(args.operator)()
     tasks = {
-        "planar_sine": (PlanarSineEnvConfig(operator=operator, render_mode=None), 10),
-        "robosuite_feed": (RobosuiteFeedConfig(operator=operator, render_mode=None), 2),
+        "planar_sine": (PlanarSineEnvConfig(operator=operator, render_mode=None), args.planar_episodes),
+        "robosuite_feed": (RobosuiteFeedConfig(operator=operator, render_mode=None), args.feed_episodes),
     }
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     for name, (cfg, episodes) in tasks.items():
         with tempfile.TemporaryDirectory(prefix="bench_rollout_") as tmp:
-            rates = bench(cfg, Path(tmp), episodes, args.batch_size)
-        raw = rates["raw env"]
+            rates = bench(cfg, Path(tmp), episodes, args.batch_size, args.train_steps, args.rollout_steps)
+        raw = rates[FIGURES[0]]
         for label, rate in rates.items():
             print(f"{name:15s} {label:16s}: {rate:8.1f} env steps/s ({rate / raw:.2f} x raw env)")
     print(f"load average at end: {os.getloadavg()[0]:.2f}")

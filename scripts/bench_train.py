@@ -6,6 +6,7 @@
    (lerobot-train is timed at two step counts, so its start-up cost cancels out).
 
     python scripts/bench_train.py [--dataset_root=DIR] [--batch_size=64]
+    python scripts/bench_train.py --smoke    # tiny sizes (seconds), as CI runs it: not a measurement
 """
 
 import argparse
@@ -24,6 +25,17 @@ from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.training.trainer import train_latent_policy
 
 REPO_ID = "local/planar_sine"
+#: The figures printed beside their baselines (the reference run, lerobot-train) (what the smoke test looks
+#: for in the output).
+FIGURES = ("(reference)", "lerobot-latent-train", "lerobot-train")
+#: What `--smoke` changes (flags given explicitly still win).
+SMOKE = {
+    "num_episodes": 4,
+    "budgets": [10, 20],
+    "reference_steps": 40,
+    "fast_steps": 20,
+    "lerobot_steps": [2, 4],
+}
 
 
 def lerobot_train_seconds(root: Path, steps: int, batch_size: int, out: Path) -> float:
@@ -55,23 +67,41 @@ def main() -> None:
         "--dataset_root", type=Path, help="a recorded planar_sine dataset (default: record one)"
     )
     parser.add_argument("--batch_size", type=int, default=64, help="batch size of the steps/s comparison")
+    parser.add_argument("--num_episodes", type=int, help="episodes recorded (default: the task's 100)")
+    parser.add_argument(
+        "--budgets", type=int, nargs="+", default=[5_000, 10_000, 15_000], help="training budgets compared"
+    )
+    parser.add_argument("--reference_steps", type=int, default=30_000, help="steps of the converged run")
+    parser.add_argument("--fast_steps", type=int, default=3000, help="steps timed of the fast trainer")
+    parser.add_argument(
+        "--lerobot_steps", type=int, nargs=2, default=[100, 400], help="the two lerobot-train step counts"
+    )
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    tmp = Path(tempfile.mkdtemp(prefix="bench_train_"))
+    with tempfile.TemporaryDirectory(prefix="bench_train_") as tmp:
+        bench(args, Path(tmp))
+
+
+def bench(args: argparse.Namespace, tmp: Path) -> None:
+    """Both benchmarks (module docstring), with scratch files under `tmp`."""
     root = args.dataset_root
     if root is None:
         root = tmp / "planar_sine"
-        record_dataset(
-            RecordConfig(env=PlanarSineEnvConfig(), dataset=DatasetRecordConfig(REPO_ID, str(root)))
-        )
+        data = DatasetRecordConfig(REPO_ID, str(root), num_episodes=args.num_episodes)
+        record_dataset(RecordConfig(env=PlanarSineEnvConfig(), dataset=data))
     dataset = LeRobotDataset(REPO_ID, root=root)
     print(f"dataset: {dataset.num_frames} state-action pairs, {dataset.num_episodes} episodes")
 
     pca = train_latent_policy(LatentActionConfig(model="pca"), dataset, progress=False).metrics["test_mse"]
-    reference = train_latent_policy(LatentActionConfig(model="cvae"), dataset, steps=30_000, progress=False)
+    reference = train_latent_policy(
+        LatentActionConfig(model="cvae"), dataset, steps=args.reference_steps, progress=False
+    )
     ref = reference.metrics
     print(f"cVAE test MSE by training budget (batch 256; converged reference: {ref['test_mse']:.3e}):")
-    for steps in (5_000, 10_000, 15_000):
+    for steps in args.budgets:
         m = train_latent_policy(
             LatentActionConfig(model="cvae"), dataset, steps=steps, progress=False
         ).metrics
@@ -79,9 +109,9 @@ def main() -> None:
             f"  {steps:6d} steps  {m['train_time_s']:5.1f} s  test MSE {m['test_mse']:.3e} "
             f"({m['test_mse'] / pca:.2%} of PCA, {m['test_mse'] / ref['test_mse'] - 1:+.1%} vs reference)"
         )
-    print(f"  {ref['steps']:6d} steps  {ref['train_time_s']:5.1f} s  (reference)")
+    print(f"  {ref['steps']:6d} steps  {ref['train_time_s']:5.1f} s  {FIGURES[0]}")
 
-    fast_steps = 3000
+    fast_steps = args.fast_steps
     fast = train_latent_policy(
         LatentActionConfig(model="cvae"),
         dataset,
@@ -90,13 +120,13 @@ def main() -> None:
         progress=False,
     ).metrics
     fast_rate = fast_steps / fast["train_time_s"]
-    short, long = 100, 400
+    short, long = args.lerobot_steps
     t_short = lerobot_train_seconds(root, short, args.batch_size, tmp / "lt_short")
     t_long = lerobot_train_seconds(root, long, args.batch_size, tmp / "lt_long")
     lerobot_rate = (long - short) / (t_long - t_short)
     print(f"steps/s at batch size {args.batch_size}:")
-    print(f"  lerobot-latent-train  {fast_rate:8.0f}")
-    print(f"  lerobot-train         {lerobot_rate:8.0f}   (speed-up {fast_rate / lerobot_rate:.1f}x)")
+    print(f"  {FIGURES[1]}  {fast_rate:8.0f}")
+    print(f"  {FIGURES[2]}         {lerobot_rate:8.0f}   (speed-up {fast_rate / lerobot_rate:.1f}x)")
 
 
 if __name__ == "__main__":
