@@ -16,7 +16,7 @@ from lerobot_latent.recording.commit import repair
 from lerobot_latent.recording.lock import lock_path
 from lerobot_latent.recording.record import record_dataset
 from tests.conftest import record_sine
-from tests.test_record_crash import RECORD, committed_episodes, sine_config, start_recording, wait_for
+from tests.test_record_crash import committed_episodes, sine_config, start_recording, wait_for
 
 
 def test_resume_through_a_symlinked_folder_is_refused_and_deletes_nothing(tmp_path):
@@ -95,31 +95,25 @@ def test_a_resumed_root_without_episodes_keeps_foreign_files(tmp_path):
 
 
 @pytest.mark.parametrize("resume", [False, True])
-def test_a_second_recorder_into_the_same_root_is_refused_naming_the_first(tmp_path, resume):
-    root = tmp_path / "R"
+def test_a_second_recorder_into_the_same_root_is_refused_naming_the_first(tmp_path, resume, capsys):
+    root, flag = tmp_path / "R", f"--resume={str(resume).lower()}"
     if resume:
         record_sine(root, num_episodes=1)
-    first = start_recording(root, "--dataset.num_episodes=100000", f"--resume={str(resume).lower()}")
+    first = start_recording(root, "--dataset.num_episodes=100000", flag)
+    argv = ["lerobot-latent-record", "--env.type=planar_sine", "--dataset.repo_id=local/crash",
+            f"--dataset.root={root}", "--dataset.num_episodes=3", flag]  # fmt: skip
     try:
         wait_for(lambda: committed_episodes(root) >= 2)
-        second = subprocess.run(
-            [
-                *RECORD,
-                "--dataset.repo_id=local/crash",
-                f"--dataset.root={root}",
-                "--dataset.num_episodes=3",
-                f"--resume={str(resume).lower()}",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        # Paused, the first recorder still holds the root (and does not pile up episodes to finalize).
+        first.send_signal(signal.SIGSTOP)
+        with mock.patch.object(sys, "argv", argv), pytest.raises(SystemExit) as second:
+            record_module.main()
     finally:
         first.send_signal(signal.SIGINT)
+        first.send_signal(signal.SIGCONT)
         first.wait(timeout=120)
-    assert second.returncode == 2, second.stderr
-    assert "Traceback" not in second.stderr
-    last = second.stderr.strip().splitlines()[-1]
+    assert second.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
     assert f"pid {first.pid}" in last and "another lerobot-latent-record" in last
     assert first.returncode == 0
     assert LeRobotDataset("local/crash", root=root).num_episodes >= 1
