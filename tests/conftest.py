@@ -1,6 +1,9 @@
 """Shared fixtures: small datasets and checkpoints that the project generates itself (no downloads)."""
 
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("PYNPUT_BACKEND", "dummy")
@@ -47,3 +50,28 @@ def cae_checkpoint(tmp_path_factory, sine_dataset):
     run_dir = tmp_path_factory.mktemp("runs") / "cae"
     cfg = FastTrainConfig(dataset=DatasetConfig(repo_id="local/planar_sine"), policy=result.policy.config)
     return save_run(result, run_dir, cfg)
+
+
+#: A tiny eating study through its CLI: 2 participants, 1 trial each, 4 demonstrations (two recording
+#: workers), 50 training steps, 2 s per trial.
+TINY_EATING = [
+    sys.executable,
+    "-m",
+    "lerobot_latent.studies.study",
+    "--study=eating",
+    "--quick=true",
+    "--eating.participants=2",
+    "--eating.trials=1",
+    "--eating.familiarization=0",
+    "--eating.demonstrations=4",
+    "--eating.train_steps=50",
+    "--eating.time_limit_s=2",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_eating_study(tmp_path_factory) -> Path:
+    """The output folder of one uninterrupted `TINY_EATING` run (read it; copy it to change it)."""
+    output_dir = tmp_path_factory.mktemp("study") / "uninterrupted"
+    subprocess.run([*TINY_EATING, f"--output_dir={output_dir}"], check=True, capture_output=True, timeout=900)
+    return output_dir

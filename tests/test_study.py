@@ -13,13 +13,9 @@ from lerobot_latent.studies.figures import MEASURES
 from lerobot_latent.studies.study import StudyConfig, run_study
 
 
-def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
-    settings = EatingSettings(
-        participants=2, trials=1, familiarization=0, demonstrations=6, train_steps=200, workers=1
-    )
-    cfg = StudyConfig(study="eating", output_dir=str(tmp_path / "eating"), eating=settings)
-    run_study(cfg)
-    out = tmp_path / "eating"
+def test_tiny_eating_study_writes_results_tests_and_figures(tiny_eating_study):
+    """The CLI run shared with test_study_resume.py (`tests.conftest.TINY_EATING`)."""
+    out = tiny_eating_study
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {
         *CONDITIONS,
