@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.runtime.decoder import LatentDecoder
 from lerobot_latent.tasks.planar import kinematics
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
+from lerobot_latent.training.align import main as align_main
 from lerobot_latent.training.data import load_columns
 from lerobot_latent.training.stick_alignment import (
     ALIGNMENT_TASKS,
@@ -56,7 +58,7 @@ def test_alignment_undoes_a_flipped_stick_on_sine(cae_checkpoint, sine_dataset):
     assert moved[0] > kinematics.end_effector(q, env.link_length)[0]
 
 
-def test_align_cli_writes_an_aligned_checkpoint(cae_checkpoint, sine_dataset, tmp_path):
+def test_align_cli_writes_an_aligned_checkpoint(cae_checkpoint, sine_dataset, tmp_path, capsys):
     out = tmp_path / "aligned"
     command = [
         sys.executable,
@@ -77,8 +79,12 @@ def test_align_cli_writes_an_aligned_checkpoint(cae_checkpoint, sine_dataset, tm
     torch.testing.assert_close(
         aligned.policy.model.latent_rotation, torch.tensor(report["rotation"], dtype=torch.float32)
     )
-    again = subprocess.run(command, capture_output=True, text=True)
-    assert again.returncode != 0 and "already exists" in again.stderr
+    # The refusals, in this process (the same `main`): the existing output (one line, exit 2), a task
+    # without designated directions.
+    with mock.patch.object(sys, "argv", command[2:]), pytest.raises(SystemExit) as refused:
+        align_main()
+    assert refused.value.code == 2 and "already exists" in capsys.readouterr().err
     unknown = [arg.replace("planar_sine", "robosuite_pour").replace(str(out), f"{out}2") for arg in command]
-    bad = subprocess.run(unknown, capture_output=True, text=True)
-    assert bad.returncode != 0 and "designated stick directions" in bad.stderr
+    with mock.patch.object(sys, "argv", unknown[2:]), pytest.raises(ValueError, match="designated stick"):
+        align_main()
+    assert not (tmp_path / "aligned2").exists()

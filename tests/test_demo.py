@@ -3,11 +3,14 @@
 import json
 import subprocess
 import sys
+from unittest import mock
 
 from lerobot_latent import LatentController
+from lerobot_latent.demo import demo
+from lerobot_latent.foundations.cli import run_cli
 
 
-def test_demo_writes_table_figure_and_checkpoints(tmp_path):
+def test_demo_writes_table_figure_and_checkpoints(tmp_path, capsys):
     out = tmp_path / "demo"
     cmd = [
         sys.executable,
@@ -24,6 +27,8 @@ def test_demo_writes_table_figure_and_checkpoints(tmp_path):
     assert set(accuracy) == {"pca", "ae", "vae", "cae", "cvae"}
     assert (out / "sine_latent_actions.png").stat().st_size > 10_000
     LatentController.from_pretrained(out / "models" / "cvae" / "pretrained_model")
-    # A second run reuses the recorded dataset instead of refusing or overwriting it.
-    again = subprocess.run(cmd, capture_output=True, text=True)
-    assert again.returncode == 0 and "Reusing the Sine dataset" in again.stdout
+    # A second run (in this process, through the CLI's own `run_cli`) reuses the recorded dataset instead
+    # of refusing or overwriting it.
+    with mock.patch.object(sys, "argv", cmd[2:]):
+        run_cli(demo)
+    assert "Reusing the Sine dataset" in capsys.readouterr().out

@@ -2,11 +2,13 @@
 
 import subprocess
 import sys
+from unittest import mock
 
 import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_latent.recording import record as record_module
 from tests.conftest import record_sine
 
 
@@ -50,17 +52,13 @@ def test_cli_records_and_rejects_a_task_without_demonstrator(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert LeRobotDataset("local/sine", root=root).num_episodes == 2
-    bad = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lerobot_latent.recording.record",
-            "--env.type=pusht",
-            "--dataset.repo_id=local/x",
-            f"--dataset.root={tmp_path / 'x'}",
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert bad.returncode != 0
-    assert "has no scripted demonstrator" in bad.stderr and "planar_sine" in bad.stderr
+    # The refusal, in this process (the same `main`).
+    argv = [
+        "lerobot-latent-record",
+        "--env.type=pusht",
+        "--dataset.repo_id=local/x",
+        f"--dataset.root={tmp_path / 'x'}",
+    ]
+    refused = pytest.raises(ValueError, match=r"has no scripted demonstrator.*planar_sine")
+    with mock.patch.object(sys, "argv", argv), refused:
+        record_module.main()
