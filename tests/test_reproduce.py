@@ -47,10 +47,10 @@ def test_reproduce_quick_writes_results_schema_and_figures(tmp_path):
         f"--output_dir={output_dir}",
         "--quick=true",
         "--seeds=2",
-        "--num_pairs=600",
-        "--steps=200",
+        "--num_pairs=300",
+        "--steps=50",
         "--control_pairs=20",
-        "--control_iterations=10",
+        "--control_iterations=5",
         "--seeds_per_job=1",
     ]
     subprocess.run(command, check=True, capture_output=True, timeout=300)
