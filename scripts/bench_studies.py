@@ -15,6 +15,9 @@ The machine's load average is printed before and after every run: on a shared ma
 codes of one run, and prefer the CPU seconds across runs.
 
     python scripts/bench_studies.py --smoke                     # seconds: a tiny study (CI)
+
+`--smoke` is not a measurement: it prepares a tiny study and runs its conditions once more with this
+code's two processes (no reference commit), checking that both give the same trials.
     python scripts/bench_studies.py                             # the --quick study, rational operator
     python scripts/bench_studies.py --operator=expert --size=full --repeats=1
 """
@@ -48,6 +51,8 @@ SIZES = {
     "quick": ["--quick=true"],
     "full": [],
 }
+#: The labels of the figures printed (tests/test_bench_smoke.py checks them).
+FIGURES = ("this code, the whole study", "this code, 2 processes")
 ENV = {"PYNPUT_BACKEND": "dummy", "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl", "HF_HUB_OFFLINE": "1"}
 
 
@@ -109,11 +114,13 @@ def main() -> None:
         wall, cpu = study(REPOSITORY, prepared, [*flags, "--resume=true"])
         reference = trial_files(prepared)
         print(f"this code, the whole study (prepared in {prepared}): {wall:.0f} s wall, {cpu:.0f} s CPU")
-        codes = {
-            f"reference {args.reference}": (reference_code(args.reference, scratch / "reference"), []),
-            "this code, 1 process": (REPOSITORY, ["--eating.workers=1"]),
-            "this code, 2 processes": (REPOSITORY, ["--eating.workers=2"]),
-        }
+        codes = {"this code, 2 processes": (REPOSITORY, ["--eating.workers=2"])}
+        if not args.smoke:
+            codes = {
+                f"reference {args.reference}": (reference_code(args.reference, scratch / "reference"), []),
+                "this code, 1 process": (REPOSITORY, ["--eating.workers=1"]),
+                **codes,
+            }
         times: dict[str, list[tuple[float, float]]] = {name: [] for name in codes}
         same = True
         for repeat in range(args.repeats):
