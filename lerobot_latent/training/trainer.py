@@ -143,7 +143,7 @@ def prepare_training(
     torch.manual_seed(seed)
     policy: LatentActionPolicy = make_policy(policy_cfg, ds_meta=dataset.meta)
     policy.to("cpu")
-    keys = list(dict.fromkeys([*policy.config.condition_keys, ACTION]))
+    keys = policy.dataset_keys()
     raw, episodes, stats = finite_columns(dataset, keys, drop_non_finite)
     preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=stats)
     # The statistics may differ from the dataset's (non-finite frames dropped): the zero command too.

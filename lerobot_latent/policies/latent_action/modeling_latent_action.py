@@ -394,6 +394,10 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         branch._guard = self.guard_runtime().branch(rows, mode)
         return branch
 
+    def dataset_keys(self) -> list[str]:
+        """The dataset columns training reads: `config.condition_keys` and the action."""
+        return list(dict.fromkeys([*self.config.condition_keys, ACTION]))
+
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
         return torch.cat([batch[key] for key in self.config.condition_keys], dim=-1)
