@@ -6,6 +6,7 @@ import os
 os.environ.setdefault("PYNPUT_BACKEND", "dummy")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import draccus  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
@@ -13,11 +14,20 @@ from lerobot.policies.factory import get_policy_class  # noqa: E402
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE  # noqa: E402
 
 import lerobot_policy_latent_action  # noqa: E402, F401
+from lerobot_latent.foundations.operator_contract import default_operator_config  # noqa: E402
 from lerobot_latent.policies.la_sa import OBS_BELIEF, LaSaConfig, LaSaPolicy  # noqa: E402
 from lerobot_latent.policies.la_sa.tracking import GoalTracker, confidence  # noqa: E402
 from lerobot_latent.policies.latent_action import LatentActionPolicy  # noqa: E402
 from lerobot_latent.policies.latent_action.configuration_latent_action import OBS_LATENT  # noqa: E402
 from lerobot_latent.recording.record import DatasetRecordConfig, RecordConfig, record_dataset  # noqa: E402
+from lerobot_latent.studies.eating import (  # noqa: E402
+    CONDITIONS,
+    EatingSettings,
+    feed_env_config,
+    train_aligned_cvae,
+)
+from lerobot_latent.studies.rollouts import run_condition  # noqa: E402
+from lerobot_latent.studies.study import StudyConfig  # noqa: E402
 from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
 from lerobot_latent.training.data import load_columns  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
@@ -168,3 +178,23 @@ def test_settings_that_cannot_work_are_refused():
         LaSaConfig(assistance="most")
     with pytest.raises(ValueError, match="entropy_weight"):
         LaSaConfig(entropy_weight=-1.0)
+
+
+def test_the_eating_study_adds_la_sa_only_when_asked(feed, tmp_path):
+    assert EatingSettings().conditions == CONDITIONS and "la_sa" not in CONDITIONS
+    settings = draccus.parse(EatingSettings, args=["--extra_conditions=[la_sa]"])
+    assert settings.conditions == (*CONDITIONS, "la_sa")
+    with pytest.raises(ValueError, match="extra_conditions"):
+        StudyConfig(study="eating", eating=EatingSettings(extra_conditions=["guess"]))
+    config = settings.la_sa_config()
+    assert (config.model, config.latent_dim, config.relabel_copies) == ("cvae", 2, settings.relabel_copies)
+
+    # the condition's checkpoint at a quick size: trained on Feed, aligned at the uniform belief, then
+    # one simulated participant's trial through LeRobot's rollout
+    tiny = EatingSettings(train_steps=20, relabel_copies=0, extra_conditions=["la_sa"])
+    path, trained = train_aligned_cvae(tmp_path, tiny, feed[0], seed=0, name="la_sa")
+    assert trained["alignment"]["error_after_deg"] <= trained["alignment"]["error_before_deg"]
+    assert isinstance(get_policy_class("la_sa").from_pretrained(path), LaSaPolicy)
+    env_cfg = feed_env_config(default_operator_config(), num_modes=1, axes=2, time_limit_s=1.0)
+    (trial,) = run_condition(env_cfg, path, participants=1, familiarization=0, trials=1)
+    assert trial.completion_time_s > 0 and np.isfinite(trial.path).all()

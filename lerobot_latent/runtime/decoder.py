@@ -10,6 +10,7 @@ from lerobot.processor import PolicyProcessorPipeline
 from lerobot.utils.constants import OBS_STATE
 from torch import Tensor, nn
 
+from lerobot_latent.policies.la_sa import OBS_BELIEF, LaSaPolicy
 from lerobot_latent.policies.latent_action import LatentActionPolicy
 from lerobot_latent.policies.latent_action.folding import fold_affine_maps
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers, logistic_input
@@ -43,10 +44,7 @@ class LatentDecoder(nn.Module):
     ):
         super().__init__()
         config = policy.config
-        if list(config.condition_keys) != [OBS_STATE]:
-            raise ValueError(
-                f"LatentDecoder needs a policy conditioned on ['{OBS_STATE}'], got {config.condition_keys}."
-            )
+        self.check_condition_keys(config.condition_keys)
         self.model = policy.model.eval()
         self.latent_dim = config.latent_dim
         self.latent_range = config.latent_range
@@ -71,12 +69,49 @@ class LatentDecoder(nn.Module):
         for parameter in self.model.parameters():
             parameter.requires_grad_(False)
 
+    def check_condition_keys(self, keys: list[str]) -> None:
+        """Refuse a policy conditioned on more than the state."""
+        if list(keys) != [OBS_STATE]:
+            raise ValueError(f"LatentDecoder needs a policy conditioned on ['{OBS_STATE}'], got {keys}.")
+
+    def condition(self, state: Tensor) -> Tensor:
+        """The decoder's condition at unnormalized states `(B, n)`."""
+        return state * self.state_scale + self.state_offset
+
     def forward(self, latent: Tensor, state: Tensor) -> Tensor:
         """Joint velocities for stick inputs `(B, d)` at states `(B, n)` (both unnormalized)."""
         latent = self.model.stick_to_latent(latent)
-        normalized = self.model.decode(latent, state * self.state_scale + self.state_offset)
+        normalized = self.model.decode(latent, self.condition(state))
         action = normalized * self.action_scale + self.action_offset
         return torch.minimum(torch.maximum(action, self.low), self.high)
+
+
+class BeliefDecoder(LatentDecoder):
+    """`φ(z, q, b)` of an `la_sa` policy at one fixed belief `b` (default uniform: what the robot believes
+    at an episode's start), as a `LatentDecoder` (e.g. to align its stick, `stick_alignment.align`).
+
+    Args:
+        policy, preprocessor, postprocessor, max_joint_velocity: As for `LatentDecoder`.
+        belief: The belief over the policy's goals, `(num_goals,)`; `None`: uniform.
+    """
+
+    def __init__(self, policy: LaSaPolicy, preprocessor, postprocessor, max_joint_velocity, belief=None):
+        super().__init__(policy, preprocessor, postprocessor, max_joint_velocity)
+        goals = policy.config.num_goals
+        belief = torch.full((goals,), 1.0 / goals) if belief is None else torch.as_tensor(belief).float()
+        if belief.shape != (goals,) or not torch.isfinite(belief).all():
+            raise ValueError(f"BeliefDecoder needs a finite belief over {goals} goals, got {belief}.")
+        self.register_buffer("belief", belief)
+
+    def check_condition_keys(self, keys: list[str]) -> None:
+        if list(keys) != [OBS_STATE, OBS_BELIEF]:
+            raise ValueError(
+                f"BeliefDecoder needs a policy conditioned on ['{OBS_STATE}', '{OBS_BELIEF}'], got {keys}."
+            )
+
+    def condition(self, state: Tensor) -> Tensor:
+        belief = self.belief.expand(*state.shape[:-1], len(self.belief))
+        return torch.cat([super().condition(state), belief], dim=-1)
 
 
 class FoldedDecoder(nn.Module):

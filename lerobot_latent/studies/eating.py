@@ -21,9 +21,10 @@ from tqdm import tqdm
 
 from lerobot_latent.checkpoints.make_interface import make_interface
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
+from lerobot_latent.policies.la_sa import LaSaConfig, LaSaPolicy
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
-from lerobot_latent.runtime.decoder import LatentDecoder
+from lerobot_latent.runtime.decoder import BeliefDecoder, LatentDecoder
 from lerobot_latent.studies.demonstrations import record_demonstrations, save_checkpoint, saved_training
 from lerobot_latent.studies.harmonic import HARMONIC_NAME, HarmonicSettings, record_harmonic
 from lerobot_latent.studies.parallel import run_conditions
@@ -36,6 +37,9 @@ from lerobot_latent.training.trainer import train_latent_policy
 #: The study's conditions: ours, then the four HARMONIC shared-autonomy levels.
 ASSIST_LEVELS = ("no_assist", "low_assist", "high_assist", "full_assist")
 CONDITIONS = ("cvae", *ASSIST_LEVELS)
+#: Conditions a run adds only when asked (`--eating.extra_conditions`): `la_sa`, latent actions with
+#: shared autonomy (Jeon, Losey and Sadigh, RSS 2020; docs/la_sa.md).
+EXTRA_CONDITIONS = ("la_sa",)
 #: What the cVAE can be trained on (`--eating.data`).
 DATA = ("scripted", "harmonic")
 #: The paper's numbers (§VI-A): cVAE successes, and the t-tests of cVAE against High Assist, t(158).
@@ -81,6 +85,9 @@ class EatingSettings:
             population expert and the learning operator alike (docs/studies.md, the causal table).
         workers: Processes: of the recording, and of the conditions (one condition per process at a
             time; the trials do not depend on it).
+        extra_conditions: Conditions run after `CONDITIONS`, with the same participants, only when listed
+            here (`EXTRA_CONDITIONS`; e.g. `--eating.extra_conditions='[la_sa]'`): `la_sa` is trained on
+            the cVAE's data with the cVAE's recipe and aligned with the stick at the uniform belief.
     """
 
     participants: int = 10
@@ -98,13 +105,14 @@ class EatingSettings:
     start_noise: float = 0.05
     dart_noise: float = 0.03
     workers: int = 2
+    extra_conditions: list[str] = field(default_factory=list)
 
     def demonstrations_env(self) -> RobosuiteFeedConfig:
         """The Feed task the demonstrations are recorded in (its perturbed starts)."""
         return RobosuiteFeedConfig(start_noise=self.start_noise)
 
-    def cvae_config(self) -> LatentActionConfig:
-        """The study's cVAE, with its training recipe."""
+    def cvae_recipe(self) -> dict:
+        """The cVAE's model and training recipe, as policy config fields."""
         relabel = {}
         if self.relabel_copies:
             relabel = {
@@ -113,7 +121,20 @@ class EatingSettings:
                 "relabel_horizon": self.relabel_horizon,
                 "relabel_task": "robosuite_feed",
             }
-        return LatentActionConfig(model="cvae", latent_dim=self.latent_dim, **relabel)
+        return {"model": "cvae", "latent_dim": self.latent_dim, **relabel}
+
+    def cvae_config(self) -> LatentActionConfig:
+        """The study's cVAE, with its training recipe."""
+        return LatentActionConfig(**self.cvae_recipe())
+
+    def la_sa_config(self) -> LaSaConfig:
+        """The `la_sa` condition's policy: the cVAE's recipe, the decoder also conditioned on the belief."""
+        return LaSaConfig(**self.cvae_recipe())
+
+    @property
+    def conditions(self) -> tuple[str, ...]:
+        """Every condition this run has: `CONDITIONS`, then `extra_conditions`."""
+        return (*CONDITIONS, *self.extra_conditions)
 
     def participant_seeds(self, seed: int) -> range:
         """The study's participants with first seed `seed` (sub-env i of every condition is `seed + i`)."""
@@ -124,6 +145,12 @@ class EatingSettings:
         study's (`seed`, ...)."""
         if self.data not in DATA:
             raise ValueError(f"--eating.data must be one of {list(DATA)}, got {self.data!r}.")
+        unknown = [name for name in self.extra_conditions if name not in EXTRA_CONDITIONS]
+        if unknown or len(set(self.extra_conditions)) != len(self.extra_conditions):
+            raise ValueError(
+                f"--eating.extra_conditions takes each of {list(EXTRA_CONDITIONS)} at most once, got "
+                f"{self.extra_conditions}."
+            )
         if self.data == "harmonic":
             self.harmonic.validate("eating.harmonic")
             self.harmonic.check_disjoint(self.participant_seeds(seed), "eating.harmonic", "the study")
@@ -197,18 +224,21 @@ def eating_demonstrations(
 
 
 def train_aligned_cvae(
-    output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int
+    output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int, name: str = "cvae"
 ) -> tuple[Path, dict]:
-    """Train the cVAE on `dataset`, align it with the stick; return its checkpoint and what was trained
-    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
-    path = output_dir / "models" / "cvae"
+    """Train the cVAE (`name="la_sa"`: the `la_sa` policy) on `dataset`, align it with the stick (`la_sa`
+    at the uniform belief); return its checkpoint and what was trained (metrics, alignment and the
+    dataset's root). A checkpoint saved by an earlier run is reused."""
+    path = output_dir / "models" / name
     trained = saved_training(path)
     if trained is not None:
         return path, trained
-    result = train_latent_policy(settings.cvae_config(), dataset, steps=settings.train_steps, seed=seed)
+    config = settings.la_sa_config() if name == "la_sa" else settings.cvae_config()
+    result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
     env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
-    decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
+    decoder_class = BeliefDecoder if isinstance(result.policy, LaSaPolicy) else LatentDecoder
+    decoder = decoder_class(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
     states = load_columns(dataset, [OBS_STATE])[OBS_STATE]
     picks = np.linspace(0, len(states) - 1, min(500, len(states))).round().astype(int)
     alignment = align(decoder, env, states[picks].double().numpy(), ALIGNMENT_TASKS["robosuite_feed"], 1 / 20)
@@ -228,12 +258,17 @@ def train_aligned_cvae(
 def prepare_eating(
     output_dir: Path, settings: EatingSettings, operator: OperatorConfig, seed: int = 0
 ) -> tuple[dict[str, tuple[Path, int]], dict]:
-    """Make the shared-autonomy checkpoints, record the cVAE's data and train it; returns each
-    condition's checkpoint and number of modes, and what was trained."""
+    """Make the shared-autonomy checkpoints, record the cVAE's data and train it (and `la_sa` on the same
+    data, if asked); returns each condition's checkpoint and number of modes, and what was trained (the
+    cVAE's; `la_sa`'s under `"la_sa"`)."""
     checkpoints = assist_checkpoints(output_dir, operator)
     dataset = eating_demonstrations(output_dir, settings, checkpoints, seed)
     cvae_path, trained = train_aligned_cvae(output_dir, settings, dataset, seed)
-    return {"cvae": (cvae_path, 1), **checkpoints}, trained
+    checkpoints = {"cvae": (cvae_path, 1), **checkpoints}
+    if "la_sa" in settings.extra_conditions:
+        la_sa_path, trained["la_sa"] = train_aligned_cvae(output_dir, settings, dataset, seed, "la_sa")
+        checkpoints["la_sa"] = (la_sa_path, 1)
+    return checkpoints, trained
 
 
 def eating_conditions(
@@ -250,7 +285,7 @@ def eating_conditions(
     there is not run again (`--resume=true`).
     """
     trials, jobs = {}, []
-    for condition in CONDITIONS:
+    for condition in settings.conditions:
         path, num_modes = checkpoints[condition]
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
@@ -266,14 +301,16 @@ def eating_conditions(
             "start_seed": seed,
         }
         jobs.append((condition, env_cfg, path, sizes))
-    progress = tqdm(total=len(CONDITIONS), initial=len(trials), desc="eating study", unit="condition")
+    progress = tqdm(
+        total=len(settings.conditions), initial=len(trials), desc="eating study", unit="condition"
+    )
     for condition, condition_trials in run_conditions(jobs, settings.workers):
         trials[condition] = condition_trials
         if output_dir is not None:
             write_trials(condition_trials, _saved(output_dir, condition))
         progress.update()
     progress.close()
-    return {condition: trials[condition] for condition in CONDITIONS}
+    return {condition: trials[condition] for condition in settings.conditions}
 
 
 def _saved(output_dir: Path | None, condition: str) -> Path | None:
