@@ -198,3 +198,18 @@ def test_the_eating_study_adds_la_sa_only_when_asked(feed, tmp_path):
     env_cfg = feed_env_config(default_operator_config(), num_modes=1, axes=2, time_limit_s=1.0)
     (trial,) = run_condition(env_cfg, path, participants=1, familiarization=0, trials=1)
     assert trial.completion_time_s > 0 and np.isfinite(trial.path).all()
+
+
+def test_a_branch_probes_from_row_0_and_leaves_the_policy_unchanged(feed):
+    batch = frames(feed)
+    policy = loaded(feed[2])
+    policy.select_action(batch)
+    policy.select_action(batch)
+    belief = policy.tracker.belief.copy()
+    branch = policy.branch(4)
+    assert np.array_equal(branch.tracker.belief, np.repeat(belief[:1], 4, axis=0))
+    probe = {key: batch[key][:1].repeat(4, 1) for key in (OBS_STATE, OBS_ENV_STATE, OBS_LATENT)}
+    branch.select_action(probe)
+    assert np.array_equal(policy.tracker.belief, belief)
+    with pytest.raises(ValueError, match="one mode"):
+        policy.branch(2, mode=1)

@@ -22,10 +22,6 @@ from torch import Tensor
 from tqdm import tqdm
 
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
-from lerobot_latent.policies.latent_action.modeling_latent_action import (
-    gripper_affine,
-    normalized_zero_action,
-)
 from lerobot_latent.policies.latent_action.processor_latent_action import unnormalize_action
 from lerobot_latent.policies.latent_action.relabel import episode_windows
 from lerobot_latent.training.data import finite_columns, split_by_episode
@@ -147,9 +143,7 @@ def prepare_training(
     raw, episodes, stats = finite_columns(dataset, keys, drop_non_finite)
     preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=stats)
     # The statistics may differ from the dataset's (non-finite frames dropped): the zero command too.
-    policy.model.zero_action.copy_(normalized_zero_action(policy.config, stats))
-    if policy.config.gripper_action_index is not None:
-        policy.model.gripper_affine.copy_(gripper_affine(policy.config, stats))
+    policy.set_statistics(stats)
 
     normalized = preprocessor(dict(raw))
     normalized = {key: normalized[key] for key in raw}

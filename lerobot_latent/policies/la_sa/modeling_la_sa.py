@@ -46,7 +46,7 @@ class LaSaPolicy(LatentActionPolicy):
         for name, dim in zip(UNIT_BUFFERS, dims, strict=True):
             self.register_buffer(name, torch.stack([torch.ones(dim), torch.zeros(dim)]).double())
         if dataset_stats is not None:
-            self.set_units(dataset_stats)
+            self.set_statistics(dataset_stats)
         #: The belief of every training frame by its global `index` (not saved: training only).
         self.register_buffer("demo_beliefs", None, persistent=False)
         if dataset_meta is not None:
@@ -56,8 +56,12 @@ class LaSaPolicy(LatentActionPolicy):
         #: The last `select_action` step's α per row.
         self.assist_alpha: np.ndarray | None = None
 
-    def set_units(self, dataset_stats: dict) -> None:
-        """Store the normalizations of the state, the goals and the action of `dataset_stats`."""
+    def set_statistics(self, dataset_stats: dict) -> None:
+        """`latent_action`'s, and the normalizations of the state, the goals and the action (what
+        `select_action` undoes). The parent's `__init__` calls it before the unit buffers exist."""
+        super().set_statistics(dataset_stats)
+        if not hasattr(self, UNIT_BUFFERS[0]):
+            return
         config = self.config
         normalizer = NormalizerProcessorStep(
             features={**config.input_features, **config.output_features},

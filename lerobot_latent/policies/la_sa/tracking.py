@@ -57,9 +57,9 @@ class GoalTracker:
     def branch(self, rows: int) -> GoalTracker:
         """A copy whose state is row 0's, repeated `rows` times (this tracker unchanged)."""
         branch = copy.copy(self)
-        branch.belief = np.repeat(self.belief[:1], rows, axis=0) if len(self.belief) else self.belief.copy()
-        branch.last_point = (
-            np.repeat(self.last_point[:1], rows, axis=0) if len(self.last_point) else (self.last_point.copy())
+        branch.belief, branch.last_point = (
+            np.repeat(state[:1], rows, axis=0) if len(state) else state.copy()
+            for state in (self.belief, self.last_point)
         )
         return branch
 

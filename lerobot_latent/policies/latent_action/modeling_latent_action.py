@@ -250,9 +250,7 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         self.config = config
         self.model = LatentActionModel(config, config.condition_dim, config.action_dim)
         if dataset_stats is not None:
-            self.model.zero_action.copy_(normalized_zero_action(config, dataset_stats))
-            if config.gripper_action_index is not None:
-                self.model.gripper_affine.copy_(gripper_affine(config, dataset_stats))
+            self.set_statistics(dataset_stats)
         self._gripper_state: np.ndarray | None = None
         self.relabel_dt: float | None = None
         self.relabel_velocity_of: tuple[int | None, ...] | None = None
@@ -271,6 +269,14 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
                 make_fallback(config, self.guard_model.units())  # a fallback that cannot work stops here
                 if dataset_meta is not None and not config.guard_states:
                     self.fit_guard(*dataset_states(dataset_meta.root))
+
+    def set_statistics(self, dataset_stats: dict) -> None:
+        """Store what the model takes from the dataset statistics: the normalized zero command and, with
+        `gripper_action_index`, the gripper entry's normalization (both trainers call it; the fast one
+        again when it recomputes the statistics without non-finite frames)."""
+        self.model.zero_action.copy_(normalized_zero_action(self.config, dataset_stats))
+        if self.config.gripper_action_index is not None:
+            self.model.gripper_affine.copy_(gripper_affine(self.config, dataset_stats))
 
     def fit_guard(self, states: np.ndarray, episodes: np.ndarray) -> None:
         """Fit the guard's familiarity model on training states `(n, d)` (state units) and their episode
