@@ -2,12 +2,16 @@
 
 Prints p50/p99 latency of `LatentController.step` next to, from the same run, an eager-torch loop like
 the original authors' (tensor from NumPy, cat, decoder, back to NumPy) and LeRobot's
-preprocessor → `select_action` → postprocessor pipeline. Target: p50 ≤ 15 µs and p99 ≤ 40 µs.
+preprocessor → `select_action` → postprocessor pipeline (batch 1), each for the previous code (the
+reference commit, `reference_code.py`) and the current code, in alternating rounds of one run (the
+medians over the rounds), with the targets: `LatentController.step` p50 ≤ 12 µs and p99 ≤ 30 µs, the
+LeRobot pipeline p50 ≤ 250 µs.
 
-    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000]
+    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000] [--rounds=5] [--reference=COMMIT|none]
 """
 
 import argparse
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -16,10 +20,18 @@ import numpy as np
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.factory import make_pre_post_processors
+from reference_code import REFERENCE_COMMIT, Versions
 
 from lerobot_latent import LatentController
 from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
+
+#: Each path's targets (p50, p99) in µs; None: no target.
+TARGETS = {
+    "LatentController.step (ours)": (12.0, 30.0),
+    "eager torch decoder loop (baseline)": (None, None),
+    "LeRobot pre → select_action → post": (250.0, None),
+}
 
 
 def paper_size_checkpoint(directory: str) -> str:
@@ -53,19 +65,13 @@ def latencies_us(fn: Callable[[], object], calls: int) -> np.ndarray:
     return out / 1000.0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "--checkpoint", help="latent_action pretrained_model folder (default: paper-size cVAE)"
-    )
-    parser.add_argument("--calls", type=int, default=20_000)
-    args = parser.parse_args()
-    torch.set_num_threads(1)
+_paths: dict[str, tuple[Callable[[], object], int]] = {}
 
-    with tempfile.TemporaryDirectory() as tmp:
-        checkpoint = load_checkpoint(args.checkpoint or paper_size_checkpoint(tmp))
+
+def setup(checkpoint_path: str, calls: int) -> str:
+    """Load the checkpoint and build the three timed paths (in this process); returns the decoder."""
+    torch.set_num_threads(1)
+    checkpoint = load_checkpoint(checkpoint_path)
     controller = LatentController.from_checkpoint(checkpoint)
     policy, config = checkpoint.policy, checkpoint.policy.config
     rng = np.random.default_rng(0)
@@ -88,17 +94,56 @@ def main() -> None:
         )
         return checkpoint.postprocessor(policy.select_action(batch))
 
-    rows = [
-        ("LatentController.step (ours)", latencies_us(lambda: controller.step(z, q), args.calls)),
-        ("eager torch decoder loop (baseline)", latencies_us(eager_torch, args.calls)),
-        ("LeRobot pre → select_action → post", latencies_us(lerobot_pipeline, max(args.calls // 10, 100))),
-    ]
-    print(
-        f"decoder: {config.model}, {config.num_layers} linear layers of width {config.hidden_dim}, 1 thread"
+    _paths.update(
+        {
+            "LatentController.step (ours)": (lambda: controller.step(z, q), calls),
+            "eager torch decoder loop (baseline)": (eager_torch, calls),
+            "LeRobot pre → select_action → post": (lerobot_pipeline, max(calls // 10, 100)),
+        }
     )
-    print(f"{'path':40s} {'p50 µs':>9s} {'p99 µs':>9s}")
-    for name, values in rows:
-        print(f"{name:40s} {np.percentile(values, 50):9.1f} {np.percentile(values, 99):9.1f}")
+    return f"{config.model}, {config.num_layers} linear layers of width {config.hidden_dim}, 1 thread"
+
+
+def percentiles(name: str) -> tuple[float, float]:
+    """p50 and p99 (µs) of one round of `name`'s calls."""
+    fn, calls = _paths[name]
+    values = latencies_us(fn, calls)
+    return float(np.percentile(values, 50)), float(np.percentile(values, 99))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--checkpoint", help="latent_action pretrained_model folder (default: paper-size cVAE)"
+    )
+    parser.add_argument("--calls", type=int, default=20_000)
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds per version")
+    parser.add_argument(
+        "--reference", default=REFERENCE_COMMIT, help="commit of the previous code ('none': skip it)"
+    )
+    args = parser.parse_args()
+    reference = None if args.reference == "none" else args.reference
+
+    with tempfile.TemporaryDirectory() as tmp, Versions("bench_control", reference) as versions:
+        path = args.checkpoint or paper_size_checkpoint(tmp)
+        described = versions.call_all("setup", path, args.calls)["current"]
+        print(f"load average at start: {os.getloadavg()[0]:.2f}")
+        rows = {name: versions.interleaved("percentiles", name, rounds=args.rounds) for name in TARGETS}
+        print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(f"decoder: {described}; medians over {args.rounds} alternating rounds per version")
+    if reference:
+        print(f"previous code: commit {reference}")
+    labels = list(next(iter(rows.values())))
+    header = "".join(f" {label + ' p50':>13s} {label + ' p99':>13s}" for label in labels)
+    print(f"{'path µs':38s}{header}   target p50 / p99")
+    for name, results in rows.items():
+        cells = "".join(
+            f" {np.median([r[i] for r in results[label]]):13.1f}" for label in labels for i in (0, 1)
+        )
+        target = " / ".join("-" if t is None else f"≤ {t:g}" for t in TARGETS[name])
+        print(f"{name:38s}{cells}   {target}")
 
 
 if __name__ == "__main__":

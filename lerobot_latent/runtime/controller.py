@@ -17,7 +17,7 @@ from lerobot.processor import NormalizerProcessorStep, UnnormalizerProcessorStep
 from lerobot.utils.constants import ACTION
 
 from lerobot_latent.checkpoints.latent_checkpoint import LatentCheckpoint, load_checkpoint
-from lerobot_latent.policies.latent_action.folding import fold_affine_maps
+from lerobot_latent.policies.latent_action.folding import FoldedNetwork, fold_affine_maps
 from lerobot_latent.policies.latent_action.modeling_latent_action import linear_layers
 from lerobot_latent.policies.latent_action.processor_latent_action import LatentActionSafetyStep, probe_affine
 
@@ -30,6 +30,9 @@ def _affine_of(step, key: str, dim: int, is_action: bool) -> tuple[np.ndarray, n
     else:
         scale, offset = probe_affine(lambda x: step._normalize_observation({key: x}, inverse=False)[key], dim)
     return scale.numpy(), offset.numpy()
+
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _find_step(pipeline, step_type):
@@ -107,31 +110,30 @@ class LatentController:
         if gripper_index is not None and not 0 <= gripper_index < self.action_dim:
             raise ValueError(f"gripper_index must be in [0, {self.action_dim}), got {gripper_index}.")
         self.gripper_index = gripper_index
-        self._conditional = conditional
         if axis_transform is not None and np.shape(axis_transform) != (latent_dim, latent_dim):
             raise ValueError(
                 f"axis_transform must have shape {(latent_dim, latent_dim)}, got {np.shape(axis_transform)}."
             )
-        self._weights = fold_affine_maps(
-            weights,
+        self._network = FoldedNetwork(
+            fold_affine_maps(
+                weights,
+                latent_dim,
+                conditional,
+                axis_transform,
+                state_scale,
+                state_offset,
+                action_scale,
+                action_offset,
+            ),
             latent_dim,
             conditional,
-            axis_transform,
-            state_scale,
-            state_offset,
-            action_scale,
-            action_offset,
+            zero_command,
         )
-        *self._hidden_layers, self._output_layer = self._weights
-        # f(0, q) depends on q for conditional decoders: both passes share the first layer's state part
-        # (`_exact_decode`); for the others it is a constant, folded into the output bias.
-        self._zero_command = zero_command if conditional else None
-        if zero_command is not None and not conditional:
-            w_out, b_out = self._output_layer
-            self._output_layer = (w_out, b_out + zero_command - self._network(np.zeros(latent_dim)))
-        if self._zero_command is not None:
-            (w0, b0), *rest = self._hidden_layers
-            self._paired_layers = [(w0[:, :latent_dim].copy(), w0[:, latent_dim:].copy(), b0), *rest]
+        # The command at rest (deadband, non-finite input) and at exactly zero input, within the limits.
+        self._rest = np.clip(np.zeros(self.action_dim), self.action_min, self.action_max)
+        self._at_zero = (
+            None if zero_command is None else np.clip(zero_command, self.action_min, self.action_max)
+        )
 
     @classmethod
     def from_checkpoint(
@@ -195,7 +197,8 @@ class LatentController:
 
         `gripper`: the gripper button's held state (+1 closed, -1 open, 0 none yet; `latch_gripper`),
         which sets entry `gripper_index` (clipped into its limits) also in the deadband; `None` (or no
-        `gripper_index`) leaves every entry to the decoder. Non-finite input gives an all-zero command.
+        `gripper_index`) leaves every entry to the decoder. Non-finite input gives an all-zero command
+        (clipped into the limits, as the LeRobot path's safety step does).
         Safe to call from several threads at once: every intermediate array is local to the call.
         """
         z = _as_vector(z, "z", self.latent_dim)
@@ -206,65 +209,39 @@ class LatentController:
         # A NaN or inf anywhere makes the dot products non-finite.
         norm_sq = z.dot(z)
         if not (isfinite(norm_sq) and isfinite(q.dot(q))):
-            return np.zeros(self.action_dim)
+            return self._rest.copy()
         if norm_sq < self.deadband * self.deadband:
-            if not held:
-                return np.zeros(self.action_dim)
-            command = np.zeros(self.action_dim)
-            command[self.gripper_index] = gripper
-            np.minimum(command, self.action_max, out=command)
-            return np.maximum(command, self.action_min, out=command)
-        x = np.maximum(np.minimum(z, self.latent_range), -self.latent_range)
-        if self._zero_command is not None:
-            command = self._exact_decode(x, q)
-        else:
-            command = self._network(np.concatenate((x, q)) if self._conditional else x)
+            return self._hold(self._rest, held, gripper)
+        if norm_sq == 0.0 and self._at_zero is not None:
+            return self._hold(self._at_zero, held, gripper)
+        # Inside the range ball every entry is within the range (margin: the sum's rounding), so
+        # clipping would change nothing.
+        limit = self.latent_range
+        x = z if norm_sq < limit * limit * (1.0 - 1e-9) else np.maximum(np.minimum(z, limit), -limit)
+        command = self._network(x, q)
         # Whatever the weights hold (an inf bias, an overflow), a non-finite output is no command.
         if not isfinite(command.dot(command)):
-            return np.zeros(self.action_dim)
+            return self._rest.copy()
         if held:
             command[self.gripper_index] = gripper
         np.minimum(command, self.action_max, out=command)
         np.maximum(command, self.action_min, out=command)
         return command
 
-    def _network(self, x: np.ndarray) -> np.ndarray:
-        """The folded decoder network on its input `x` (the clipped latent, then q if conditional)."""
-        for w, b in self._hidden_layers:
-            x = w.dot(x)
-            x += b
-            np.tanh(x, out=x)
-        w_out, b_out = self._output_layer
-        command = w_out.dot(x)
-        command += b_out
-        return command
-
-    def _exact_decode(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """f(x, q) − f(0, q) + zero command: the two passes share the first layer's q part, and the
-        last layer runs once, on their difference (two matrix-vector products per hidden layer are
-        faster here than one product with a two-column matrix)."""
-        (w_latent, w_state, b0), *rest = self._paired_layers
-        resting = w_state.dot(q)
-        resting += b0
-        moved = w_latent.dot(x)
-        moved += resting
-        np.tanh(moved, out=moved)
-        np.tanh(resting, out=resting)
-        for w, b in rest:
-            moved = w.dot(moved)
-            moved += b
-            np.tanh(moved, out=moved)
-            resting = w.dot(resting)
-            resting += b
-            np.tanh(resting, out=resting)
-        moved -= resting
-        command = self._output_layer[0].dot(moved)
-        command += self._zero_command
+    def _hold(self, command: np.ndarray, held: bool, gripper: float | None) -> np.ndarray:
+        """A copy of a fixed command (within the limits), with the held gripper state in its entry."""
+        command = command.copy()
+        if held:
+            command[self.gripper_index] = gripper
+            np.minimum(command, self.action_max, out=command)
+            np.maximum(command, self.action_min, out=command)
         return command
 
 
 def _as_vector(value, name: str, size: int) -> np.ndarray:
     """`value` as a float64 vector of shape `(size,)`, or a clear error for anything else."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,):
+        return value
     if type(value) is not np.ndarray or value.dtype.kind not in "fiu":
         value = _numeric_array(value, name)
     if value.shape != (size,):

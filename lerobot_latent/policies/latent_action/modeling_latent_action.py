@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -33,32 +33,35 @@ from torch import Tensor, nn
 
 from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+from lerobot_latent.policies.latent_action.folding import FoldedNetwork, fold_affine_maps
 from lerobot_latent.policies.latent_action.model_card import make_model_card
 from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
 from lerobot_latent.policies.latent_action.relabel import VelocitySemantics, relabel
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
 
-def as_rows(value: Any, key: str, width: int, dtype: torch.dtype) -> Tensor:
-    """`value` (tensor, NumPy array or list of reals) as a `(B, width)` tensor of `dtype`, else an error."""
+def as_rows(value: Any, key: str, width: int, dtype: np.dtype) -> np.ndarray:
+    """`value` (tensor, NumPy array or list of reals) as a `(B, width)` array of `dtype`, else an error."""
     if isinstance(value, np.ma.MaskedArray):
         raise ValueError(f"'{key}' is a masked array; fill it (e.g. .filled(np.nan)) for a zero action.")
-    if not isinstance(value, Tensor):
+    if isinstance(value, Tensor):
+        if value.dtype == torch.bool or value.is_complex():
+            raise ValueError(f"'{key}' must hold real numbers, got a {value.dtype} tensor.")
+        value = value.detach().cpu()
+        array = (value.float() if value.dtype == torch.bfloat16 else value).numpy()
+    else:
         array = np.asarray(value)
         if array.dtype.kind not in "fiu":
             raise ValueError(f"'{key}' must hold real numbers, got {array.dtype} values ({value!r:.60}).")
-        value = torch.from_numpy(array)
-    if value.dtype == torch.bool or value.is_complex():
-        raise ValueError(f"'{key}' must hold real numbers, got a {value.dtype} tensor.")
-    if value.dim() == 0:
+    if array.ndim == 0:
         raise ValueError(f"'{key}' is a scalar; give it shape (batch, {width}) or ({width},).")
-    rows = value.to(dtype).reshape(1, -1) if value.dim() == 1 else value.to(dtype)
-    if rows.dim() != 2 or rows.shape[-1] != width:
+    rows = array.reshape(1, -1) if array.ndim == 1 else array
+    if rows.ndim != 2 or rows.shape[-1] != width:
         raise ValueError(
             f"'{key}' must have {width} entries per row, shape (batch, {width}), "
-            f"got shape {tuple(value.shape)}."
+            f"got shape {tuple(array.shape)}."
         )
-    return rows
+    return rows.astype(dtype, copy=False)
 
 
 def linear_layers(module: nn.Module) -> list[nn.Linear]:
@@ -138,6 +141,18 @@ class LatentScaleNorm(nn.Module):
         return latent / rms
 
 
+class RunTimeDecoder(NamedTuple):
+    """What `select_action` decodes with: the decoder as a NumPy `FoldedNetwork` on stick inputs (the
+    stick map folded in, normalized state in, normalized action out) and the buffers it reads, in float64."""
+
+    network: FoldedNetwork
+    zero_action: np.ndarray
+    gripper_affine: np.ndarray | None
+    dtype: torch.dtype
+    numpy_dtype: np.dtype
+    device: torch.device
+
+
 class LatentActionModel(nn.Module):
     """Encoder and decoder of one of the five embeddings (see module docstring)."""
 
@@ -174,6 +189,7 @@ class LatentActionModel(nn.Module):
         if config.gripper_action_index is not None:
             # The gripper entry's normalization (normalized = scale * value + offset), from the stats.
             self.register_buffer("gripper_affine", torch.tensor([1.0, 0.0]))
+        self._run_time: tuple[tuple, RunTimeDecoder] | None = None
 
     def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
         """Return the latent (the posterior mean for VAEs) and, for VAEs, the log-variance."""
@@ -207,6 +223,50 @@ class LatentActionModel(nn.Module):
         `x` (clipped to `±latent_range`) is the latent `M x`. `select_action`, the evaluation's decoders
         and `LatentController` all use it. In float64: the product of the float32 buffers, exactly."""
         return self.latent_scale.double()[:, None] * self.latent_rotation.double()
+
+    def run_time_decoder(self) -> RunTimeDecoder:
+        """The decoder `select_action` runs (`RunTimeDecoder`): the same function as `stick_to_latent`
+        then `decode` (within float rounding), without a torch call per layer. Rebuilt whenever a tensor
+        it reads changes (a training step, loading, a move to another device or dtype)."""
+        tensors = [*self.decoder.parameters(), self.latent_scale, self.latent_rotation, self.zero_action]
+        if self.config.gripper_action_index is not None:
+            tensors.append(self.gripper_affine)
+        key = (self.config.exact_zero_input, *[(t.data_ptr(), t._version) for t in tensors])
+        if self._run_time is None or self._run_time[0] != key:
+            self._run_time = (key, self._fold_decoder(tensors[0]))
+        return self._run_time[1]
+
+    def _fold_decoder(self, parameter: Tensor) -> RunTimeDecoder:
+        config, d = self.config, self.config.latent_dim
+        layers = [
+            (m.weight.detach().cpu().double().numpy(), m.bias.detach().cpu().double().numpy())
+            for m in linear_layers(self.decoder)
+        ]
+        action_dim, state_dim = layers[-1][1].shape[0], layers[0][0].shape[1] - d
+        folded = fold_affine_maps(
+            layers,
+            d,
+            config.is_conditional,
+            self.stick_map().cpu().numpy(),
+            np.ones(state_dim),
+            np.zeros(state_dim),
+            np.ones(action_dim),
+            np.zeros(action_dim),
+        )
+        zero_action = self.zero_action.detach().cpu().double().numpy()
+        gripper = None
+        if config.gripper_action_index is not None:
+            gripper = self.gripper_affine.detach().cpu().double().numpy()
+        return RunTimeDecoder(
+            network=FoldedNetwork(
+                folded, d, config.is_conditional, zero_action if config.exact_zero_input else None
+            ),
+            zero_action=zero_action,
+            gripper_affine=gripper,
+            dtype=parameter.dtype,
+            numpy_dtype=torch.empty(0, dtype=parameter.dtype).numpy().dtype,
+            device=parameter.device,
+        )
 
     def stick_to_latent(self, stick: Tensor) -> Tensor:
         """The latent of a stick input: clipped to `±latent_range`, rotated, then calibrated."""
@@ -448,12 +508,19 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return latent
 
     def operator_input(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor]:
-        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)`.
+        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)` as
+        tensors of the model's dtype (`operator_rows`)."""
+        decoder = self.model.run_time_decoder()
+        latent, state = self.operator_rows(batch, decoder.numpy_dtype)
+        return torch.from_numpy(latent).to(decoder.dtype), torch.from_numpy(state).to(decoder.dtype)
 
-        Accepts tensors, NumPy arrays or lists of any real dtype (cast to the model's), batched or one
-        unbatched row; anything else raises an error naming the key and the expected shape.
+    def operator_rows(self, batch: dict[str, Any], dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)` as
+        float64 arrays of values rounded to `dtype` (the model's).
+
+        Accepts tensors, NumPy arrays or lists of any real dtype, batched or one unbatched row; anything
+        else raises an error naming the key and the expected shape.
         """
-        dtype = next(self.model.decoder.parameters()).dtype
         features = self.config.input_features
         key = self.config.latent_key
         if key not in batch:
@@ -477,51 +544,57 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
                     f"select_action needs '{name}' (shape (batch, {features[name].shape[0]})) to decode the "
                     f"latent, but the batch only has {sorted(batch)}."
                 )
-            states.append(as_rows(batch[name], name, features[name].shape[0], dtype))
-        for name, rows in zip(self.config.condition_keys, states, strict=True):
+            rows = as_rows(batch[name], name, features[name].shape[0], dtype)
             if rows.shape[0] != latent.shape[0]:
                 raise ValueError(
                     f"select_action got {latent.shape[0]} rows in '{key}' but {rows.shape[0]} in '{name}'; "
                     "give one state per latent."
                 )
-        state = torch.cat(states, dim=-1)
-        return latent.to(state.device), state
-
-    def in_deadband(self, latent: Tensor) -> Tensor:
-        """Rows whose latent has Euclidean norm below `config.deadband` (float64, like LatentController)."""
-        return torch.linalg.vector_norm(latent, dim=-1, dtype=torch.float64) < self.config.deadband
+            states.append(rows)
+        state = states[0] if len(states) == 1 else np.concatenate(states, axis=-1)
+        return latent.astype(np.float64), state.astype(np.float64)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """Decode the operator's stick input into a (normalized) action of shape `(B, action_dim)`.
 
-        The input is clipped to `±latent_range`, then calibrated and aligned (`stick_to_latent`). Rows
+        The input is clipped to `±latent_range`, then calibrated and aligned (`stick_to_latent`), and
+        decoded (`decode`) by the same function in NumPy (`LatentActionModel.run_time_decoder`: one
+        network with the stick map folded in, float64, within float rounding of the torch modules). Rows
         whose input lies inside the deadband, or whose input or state is not finite, come out as NaN,
         which the postprocessor's `latent_action_safety` step turns into a zero action. (A zero
         *command* is a zero in action units, which is not zero in the normalized units returned here, so
-        it is written after the unnormalizer.) With `gripper_action_index`, that entry is the latched
+        it is written after the unnormalizer.) With `exact_zero_input`, an input of exactly zero gives
+        exactly the normalized zero command. With `gripper_action_index`, that entry is the latched
         gripper state (`gripper_state`), and deadband rows are the zero command with it (non-finite rows
         stay all zero). This is the same rule as `LatentController.step`, so both paths give the same
         command.
         """
-        latent, state = self.operator_input(batch)
-        invalid = ~(torch.isfinite(latent).all(-1) & torch.isfinite(state).all(-1))
-        resting = self.in_deadband(latent) & ~invalid
-        latent = self.model.stick_to_latent(torch.nan_to_num(latent))
-        was_training = self.training
-        self.eval()
-        action = self.model.decode(latent, torch.nan_to_num(state))
-        self.train(was_training)
+        decoder = self.model.run_time_decoder()
+        latent, state = self.operator_rows(batch, decoder.numpy_dtype)
+        finite = np.isfinite(latent).all(-1) & np.isfinite(state).all(-1)
+        if not finite.all():
+            latent = np.where(finite[:, None], latent, 0.0)
+            state = np.where(finite[:, None], state, 0.0)
+        norm_sq = np.einsum("ij,ij->i", latent, latent)
+        limit = self.config.latent_range
+        # Inside the range ball every entry is within the range (margin: the sum's rounding).
+        if norm_sq.max(initial=0.0) >= limit * limit * (1.0 - 1e-9):
+            latent = np.clip(latent, -limit, limit)
+        action = decoder.network(latent, state)
+        if decoder.network.exact and not norm_sq.all():
+            action[norm_sq == 0.0] = decoder.zero_action
+        resting = (norm_sq < self.config.deadband * self.config.deadband) & finite
         index = self.config.gripper_action_index
         if index is None:
-            action[invalid | resting] = torch.nan
-            return action
-        gripper = torch.as_tensor(self.gripper_state(batch, len(action)), dtype=action.dtype)
-        action[resting] = self.model.zero_action.to(action.dtype)
-        scale, offset = self.model.gripper_affine.to(action.dtype)
-        action[:, index] = scale * gripper.to(action.device) + offset
-        action[invalid] = torch.nan
-        return action
+            action[~finite | resting] = np.nan
+        else:
+            gripper = self.gripper_state(batch, len(action))
+            action[resting] = decoder.zero_action
+            scale, offset = decoder.gripper_affine
+            action[:, index] = scale * gripper + offset
+            action[~finite] = np.nan
+        return torch.from_numpy(action.astype(decoder.numpy_dtype)).to(decoder.device)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:

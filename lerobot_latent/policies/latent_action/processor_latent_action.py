@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 from lerobot.configs.types import PipelineFeatureType, PolicyFeature
 from lerobot.processor import (
@@ -49,6 +50,9 @@ class LatentActionSafetyStep(PolicyActionProcessorStep):
 
     action_min: list[float] = field(default_factory=list)
     action_max: list[float] = field(default_factory=list)
+    _limits: dict[np.dtype, tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if len(self.action_min) != len(self.action_max) or not self.action_min:
@@ -73,11 +77,20 @@ class LatentActionSafetyStep(PolicyActionProcessorStep):
                 f"latent_action_safety has limits for {len(self.action_min)} action dimensions, "
                 f"got actions of shape {tuple(action.shape)}."
             )
-        low = torch.as_tensor(self.action_min, dtype=action.dtype, device=action.device)
-        high = torch.as_tensor(self.action_max, dtype=action.dtype, device=action.device)
-        finite_rows = torch.isfinite(action).all(dim=-1, keepdim=True)
-        safe = torch.where(finite_rows, action, torch.zeros_like(action))
-        return torch.minimum(torch.maximum(safe, low), high)
+        # In NumPy: a handful of tiny operations, each far cheaper than a torch call.
+        values = action.detach().cpu()
+        array = (values.float() if values.dtype == torch.bfloat16 else values).numpy()
+        low, high = self._limits_as(array.dtype)
+        safe = np.where(np.isfinite(array).all(axis=-1, keepdims=True), array, array.dtype.type(0))
+        np.maximum(safe, low, out=safe)
+        np.minimum(safe, high, out=safe)
+        return torch.from_numpy(safe).to(device=action.device, dtype=action.dtype)
+
+    def _limits_as(self, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+        """The limits as arrays of the action's dtype (converted once per dtype)."""
+        if dtype not in self._limits:
+            self._limits[dtype] = (np.asarray(self.action_min, dtype), np.asarray(self.action_max, dtype))
+        return self._limits[dtype]
 
     def get_config(self) -> dict[str, Any]:
         return {"action_min": list(self.action_min), "action_max": list(self.action_max)}
