@@ -12,7 +12,11 @@ checkpoint with its processors, as lerobot-eval loads it). Three rates per task,
 The operator is a light scripted one (a smooth random stick wave) unless `--operator=<registered type>`
 (e.g. `rational`) is given, so the default measures the loop rather than an operator model.
 
-    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py
+The checkpoints are made once; the rates are measured for the previous code (the reference commit,
+`reference_code.py`) and the current code in alternating rounds of one run, and printed as medians
+over the rounds. Target: planar_sine's `lerobot rollout` ≥ 0.5× its raw env.
+
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py [--tasks=planar_sine]
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from lerobot.envs.factory import make_env, make_env_pre_post_processors  # noqa:
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors  # noqa: E402
 from lerobot.scripts.lerobot_eval import rollout  # noqa: E402
 from lerobot.utils.constants import ACTION  # noqa: E402
+from reference_code import REFERENCE_COMMIT, Versions  # noqa: E402
 
 import lerobot_policy_latent_action  # noqa: E402, F401  (registers the policy and the env types)
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView  # noqa: E402
@@ -94,8 +99,25 @@ def replay_rate(cfg: LatentTaskConfig, actions: np.ndarray, seeds: list[int], wi
     return actions.shape[0] * actions.shape[1] / elapsed
 
 
-def bench(cfg: LatentTaskConfig, root: Path, episodes: int, batch_size: int) -> dict[str, float]:
-    path = checkpoint(cfg, root, episodes)
+def task_config(name: str, operator: str) -> LatentTaskConfig:
+    """The benchmarked task's config, with `operator` (a registered operator type) and no rendering."""
+    config = {"planar_sine": PlanarSineEnvConfig, "robosuite_feed": RobosuiteFeedConfig}[name]
+    return config(operator=OperatorConfig.get_choice_class(operator)(), render_mode=None)
+
+
+#: Target ratio of `lerobot rollout` to `raw env` per task (None: none).
+TARGETS = {"planar_sine": 0.5, "robosuite_feed": None}
+#: Demonstrations recorded per task for its checkpoint.
+EPISODES = {"planar_sine": 10, "robosuite_feed": 2}
+
+
+def rates(task: str, operator: str, path: str, batch_size: int) -> dict[str, float]:
+    """The three rates of `task` with the checkpoint at `path` (in this process's code)."""
+    torch.set_num_threads(1)
+    return bench(task_config(task, operator), Path(path), batch_size)
+
+
+def bench(cfg: LatentTaskConfig, path: Path, batch_size: int) -> dict[str, float]:
     policy = get_policy_class("latent_action").from_pretrained(path)
     pre, post = make_pre_post_processors(
         policy.config,
@@ -122,21 +144,44 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--operator", default="bench_wave", help="operator type (e.g. rational)")
     parser.add_argument("--batch_size", type=int, default=4, help="sub-envs of the rollout's vector env")
+    parser.add_argument("--tasks", default="planar_sine,robosuite_feed", help="comma-separated tasks")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds per version")
+    parser.add_argument(
+        "--reference", default=REFERENCE_COMMIT, help="commit of the previous code ('none': skip it)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    operator = OperatorConfig.get_choice_class(args.operator)()
-    tasks = {
-        "planar_sine": (PlanarSineEnvConfig(operator=operator, render_mode=None), 10),
-        "robosuite_feed": (RobosuiteFeedConfig(operator=operator, render_mode=None), 2),
-    }
-    print(f"load average at start: {os.getloadavg()[0]:.2f}")
-    for name, (cfg, episodes) in tasks.items():
-        with tempfile.TemporaryDirectory(prefix="bench_rollout_") as tmp:
-            rates = bench(cfg, Path(tmp), episodes, args.batch_size)
-        raw = rates["raw env"]
-        for label, rate in rates.items():
-            print(f"{name:15s} {label:16s}: {rate:8.1f} env steps/s ({rate / raw:.2f} x raw env)")
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    reference = None if args.reference == "none" else args.reference
+    tasks = args.tasks.split(",")
+    if unknown := sorted(set(tasks) - set(TARGETS)):
+        raise SystemExit(f"--tasks: unknown {unknown}; choose from {sorted(TARGETS)}.")
+    with tempfile.TemporaryDirectory(prefix="bench_rollout_") as tmp:
+        paths = {
+            name: checkpoint(task_config(name, args.operator), Path(tmp) / name, EPISODES[name])
+            for name in tasks
+        }
+        print(f"load average at start: {os.getloadavg()[0]:.2f}")
+        with Versions("bench_rollout", reference) as versions:
+            measured = {
+                name: versions.interleaved(
+                    "rates", name, args.operator, str(paths[name]), args.batch_size, rounds=args.rounds
+                )
+                for name in tasks
+            }
+        print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(
+        f"medians over {args.rounds} alternating rounds per version"
+        + (f"; previous code: commit {reference}" if reference else "")
+    )
+    for name, results in measured.items():
+        for version, rounds in results.items():
+            ratios = [r["lerobot rollout"] / r["raw env"] for r in rounds]
+            for label in rounds[0]:
+                rate = np.median([r[label] for r in rounds])
+                print(f"{name:15s} {version:9s} {label:16s}: {rate:8.1f} env steps/s")
+            target = TARGETS[name]
+            goal = f" (target ≥ {target:g} x)" if target else ""
+            print(f"{name:15s} {version:9s} lerobot rollout / raw env: {np.median(ratios):.2f} x{goal}")
 
 
 if __name__ == "__main__":

@@ -189,6 +189,7 @@ class LatentActionModel(nn.Module):
         if config.gripper_action_index is not None:
             # The gripper entry's normalization (normalized = scale * value + offset), from the stats.
             self.register_buffer("gripper_affine", torch.tensor([1.0, 0.0]))
+        self._linear = linear_layers(self.decoder)
         self._run_time: tuple[tuple, RunTimeDecoder] | None = None
 
     def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
@@ -226,21 +227,35 @@ class LatentActionModel(nn.Module):
 
     def run_time_decoder(self) -> RunTimeDecoder:
         """The decoder `select_action` runs (`RunTimeDecoder`): the same function as `stick_to_latent`
-        then `decode` (within float rounding), without a torch call per layer. Rebuilt whenever a tensor
-        it reads changes (a training step, loading, a move to another device or dtype)."""
-        tensors = [*self.decoder.parameters(), self.latent_scale, self.latent_rotation, self.zero_action]
+        then `decode` (within float rounding), without a torch call per layer.
+
+        In eval mode it is kept between calls and rebuilt when a tensor it reads is replaced or changed
+        through torch (loading a state dict, an in-place update, a move to another device or dtype),
+        and whenever the mode changes; in training mode (where an optimizer may update the weights
+        without torch noticing, as fused Adam does) it is rebuilt on every call.
+        """
+        tensors = [p for layer in self._linear for p in (layer.weight, layer.bias)]
+        tensors += [self.latent_scale, self.latent_rotation, self.zero_action]
         if self.config.gripper_action_index is not None:
             tensors.append(self.gripper_affine)
-        key = (self.config.exact_zero_input, *[(t.data_ptr(), t._version) for t in tensors])
-        if self._run_time is None or self._run_time[0] != key:
-            self._run_time = (key, self._fold_decoder(tensors[0]))
-        return self._run_time[1]
+        if self.training:
+            return self._fold_decoder(tensors[0])
+        key = (self.config.exact_zero_input, *[(t._version, t.data_ptr()) for t in tensors])
+        cached = self._run_time
+        if cached is None or cached[0] != key:
+            cached = self._run_time = (key, self._fold_decoder(tensors[0]))
+        return cached[1]
+
+    def train(self, mode: bool = True) -> LatentActionModel:
+        """`nn.Module.train`; also drops the kept `run_time_decoder`."""
+        self._run_time = None
+        return super().train(mode)
 
     def _fold_decoder(self, parameter: Tensor) -> RunTimeDecoder:
         config, d = self.config, self.config.latent_dim
         layers = [
             (m.weight.detach().cpu().double().numpy(), m.bias.detach().cpu().double().numpy())
-            for m in linear_layers(self.decoder)
+            for m in self._linear
         ]
         action_dim, state_dim = layers[-1][1].shape[0], layers[0][0].shape[1] - d
         folded = fold_affine_maps(
