@@ -274,4 +274,8 @@ class OperatorEnv(gym.Wrapper):
             )
         if not (np.all(np.isfinite(latent)) and np.all(np.isfinite(buttons))):
             raise ValueError(f"{name} returned a non-finite input: latent {latent}, buttons {buttons}.")
-        return OperatorInput(latent=np.clip(latent, -1.0, 1.0), buttons=np.clip(buttons, -1.0, 1.0))
+        # np.minimum/np.maximum: np.clip's result at a fraction of its call cost.
+        return OperatorInput(
+            latent=np.minimum(np.maximum(latent, -1.0), 1.0),
+            buttons=np.minimum(np.maximum(buttons, -1.0), 1.0),
+        )

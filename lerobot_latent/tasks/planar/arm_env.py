@@ -68,6 +68,7 @@ class PlanarArmEnv(gym.Env):
             -max_joint_velocity, max_joint_velocity, shape=(dim,), dtype=np.float32
         )
         self.q = np.zeros(dim)
+        self._kept_end_effectors: tuple[tuple[str, bytes], np.ndarray] | None = None
 
     # --- task hooks -------------------------------------------------------------------------------
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
@@ -127,8 +128,16 @@ class PlanarArmEnv(gym.Env):
         return q.reshape(*q.shape[:-1], self.n_arms, self.n_joints)
 
     def end_effectors(self, q: np.ndarray | None = None) -> np.ndarray:
-        """End-effector position of each arm, shape `(..., n_arms, 2)`."""
-        return kinematics.end_effector(self.arm_joints(q), self.link_length, self.bases[:, None, :])
+        """End-effector position of each arm, shape `(..., n_arms, 2)` (a new array). Those of the
+        current state are kept until the state changes: the operator wrapper reads them twice a step."""
+        if q is not None:
+            return kinematics.end_effector(self.arm_joints(q), self.link_length, self.bases[:, None, :])
+        key = (self.q.dtype.str, self.q.tobytes())
+        kept = self._kept_end_effectors
+        if kept is None or kept[0] != key:
+            positions = kinematics.end_effector(self.arm_joints(), self.link_length, self.bases[:, None, :])
+            kept = self._kept_end_effectors = (key, positions)
+        return kept[1].copy()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
