@@ -91,7 +91,8 @@ class FoldedNetwork:
             w_out = np.hstack((w_out, -w_out))
             b_out = np.asarray(zero_command, np.float64).copy()
         self.hidden = hidden
-        self.output = (w_out, b_out)
+        # An all-zero output bias (the exact decoder's usual zero command) is skipped: one call less.
+        self.output = (w_out, b_out if b_out.any() else None)
         # Row inputs multiply from the left by the transposes (one matrix product per layer).
         self._transposed = [(w.T, b) for w, b in [*hidden, self.output]]
 
@@ -106,12 +107,15 @@ class FoldedNetwork:
             v += b_h
             np.tanh(v, out=v)
         command = v @ w_t
-        command += b
+        if b is not None:
+            command += b
         return command
 
 
 def _vector_pass(
-    hidden: list[tuple[np.ndarray, np.ndarray]], output: tuple[np.ndarray, np.ndarray], v: np.ndarray
+    hidden: list[tuple[np.ndarray, np.ndarray]],
+    output: tuple[np.ndarray, np.ndarray | None],
+    v: np.ndarray,
 ) -> np.ndarray:
     """The network on one input vector: matrix-vector products, in place where it can."""
     for w, b in hidden:
@@ -120,5 +124,6 @@ def _vector_pass(
         np.tanh(v, out=v)
     w, b = output
     command = w.dot(v)
-    command += b
+    if b is not None:
+        command += b
     return command
