@@ -190,6 +190,14 @@ class LatentActionModel(nn.Module):
             # The gripper entry's normalization (normalized = scale * value + offset), from the stats.
             self.register_buffer("gripper_affine", torch.tensor([1.0, 0.0]))
         self._linear = linear_layers(self.decoder)
+        buffers = ["latent_scale", "latent_rotation", "zero_action"]
+        if config.gripper_action_index is not None:
+            buffers.append("gripper_affine")
+        #: Where `run_time_decoder` reads each tensor it depends on: (a module's dictionary, name).
+        self._run_time_sources = [
+            *[(layer._parameters, name) for layer in self._linear for name in ("weight", "bias")],
+            *[(self._buffers, name) for name in buffers],
+        ]
         self._run_time: tuple[tuple, RunTimeDecoder] | None = None
 
     def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
@@ -234,10 +242,8 @@ class LatentActionModel(nn.Module):
         and whenever the mode changes; in training mode (where an optimizer may update the weights
         without torch noticing, as fused Adam does) it is rebuilt on every call.
         """
-        tensors = [p for layer in self._linear for p in (layer.weight, layer.bias)]
-        tensors += [self.latent_scale, self.latent_rotation, self.zero_action]
-        if self.config.gripper_action_index is not None:
-            tensors.append(self.gripper_affine)
+        # Looked up in the modules' own dictionaries (cheaper than attribute access on a module).
+        tensors = [store[name] for store, name in self._run_time_sources]
         if self.training:
             return self._fold_decoder(tensors[0])
         key = (self.config.exact_zero_input, *[(t._version, t.data_ptr()) for t in tensors])
@@ -569,7 +575,6 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         state = states[0] if len(states) == 1 else np.concatenate(states, axis=-1)
         return latent.astype(np.float64), state.astype(np.float64)
 
-    @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """Decode the operator's stick input into a (normalized) action of shape `(B, action_dim)`.
 
@@ -587,11 +592,14 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         """
         decoder = self.model.run_time_decoder()
         latent, state = self.operator_rows(batch, decoder.numpy_dtype)
-        finite = np.isfinite(latent).all(-1) & np.isfinite(state).all(-1)
+        # Squared norms: non-finite exactly for rows with a NaN or inf (float32 values cannot overflow
+        # a float64 square).
+        norm_sq = np.einsum("ij,ij->i", latent, latent)
+        finite = np.isfinite(norm_sq + np.einsum("ij,ij->i", state, state))
         if not finite.all():
             latent = np.where(finite[:, None], latent, 0.0)
             state = np.where(finite[:, None], state, 0.0)
-        norm_sq = np.einsum("ij,ij->i", latent, latent)
+            norm_sq = np.where(finite, norm_sq, 0.0)
         limit = self.config.latent_range
         # Inside the range ball every entry is within the range (margin: the sum's rounding).
         if norm_sq.max(initial=0.0) >= limit * limit * (1.0 - 1e-9):
@@ -599,11 +607,14 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         action = decoder.network(latent, state)
         if decoder.network.exact and not norm_sq.all():
             action[norm_sq == 0.0] = decoder.zero_action
-        resting = (norm_sq < self.config.deadband * self.config.deadband) & finite
+        resting = norm_sq < self.config.deadband * self.config.deadband
         index = self.config.gripper_action_index
         if index is None:
-            action[~finite | resting] = np.nan
+            stopped = resting | ~finite
+            if stopped.any():
+                action[stopped] = np.nan
         else:
+            resting &= finite
             gripper = self.gripper_state(batch, len(action))
             action[resting] = decoder.zero_action
             scale, offset = decoder.gripper_affine
