@@ -1,5 +1,7 @@
 """A dataset and a checkpoint saved by the code before the restructure (commit b7bb2a8, see
-`tests/fixtures/pre_restructure/make_fixture.py`) load with today's code and give bit-identical commands."""
+`tests/fixtures/pre_restructure/make_fixture.py`) load with today's code and give the same commands:
+bit-identical until the run-time decoder moved to NumPy (issue 22), since then within float rounding
+(`assert_same_commands`)."""
 
 import json
 import shutil
@@ -36,6 +38,13 @@ def commands(checkpoint) -> dict[str, np.ndarray]:
     return {"controller": np.array(fast), "select_action": lerobot}
 
 
+def assert_same_commands(got: dict[str, np.ndarray], expected: dict[str, np.ndarray]) -> None:
+    """The controller's float64 commands to 1e-13 relative; `select_action`'s float32 commands to a few
+    float32 roundings (computed in float64 now, so closer to the exact values than before)."""
+    np.testing.assert_allclose(got["controller"], expected["controller"], rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(got["select_action"], expected["select_action"], rtol=1e-6, atol=1e-7)
+
+
 @pytest.fixture(scope="module")
 def expected() -> dict[str, np.ndarray]:
     saved = json.loads((FIXTURE / "expected.json").read_text())
@@ -44,8 +53,7 @@ def expected() -> dict[str, np.ndarray]:
 
 def test_a_checkpoint_saved_before_gives_the_same_commands(expected):
     got = commands(load_checkpoint(FIXTURE / "run" / "pretrained_model"))
-    for path in ("controller", "select_action"):
-        np.testing.assert_array_equal(got[path], expected[path], err_msg=path)
+    assert_same_commands(got, expected)
     assert np.abs(expected["controller"]).sum() > 0  # the commands are not all zero
 
 
@@ -58,5 +66,4 @@ def test_a_dataset_saved_before_trains_the_same_model(expected, tmp_path):
     result = train_latent_policy(config, dataset, steps=30, batch_size=64, seed=0, progress=False)
     cfg = FastTrainConfig(dataset=DatasetConfig(repo_id="local/planar_sine"), policy=result.policy.config)
     got = commands(load_checkpoint(save_run(result, tmp_path / "run", cfg)))
-    for path in ("controller", "select_action"):
-        np.testing.assert_array_equal(got[path], expected[path], err_msg=path)
+    assert_same_commands(got, expected)
