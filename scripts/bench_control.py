@@ -7,7 +7,12 @@ reference commit, `reference_code.py`) and the current code, in alternating roun
 medians over the rounds), with the targets: `LatentController.step` p50 ≤ 12 µs and p99 ≤ 30 µs, the
 LeRobot pipeline p50 ≤ 250 µs.
 
-    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000] [--rounds=5] [--reference=COMMIT|none]
+    python scripts/bench_control.py [--checkpoint=PATH] [--calls=20000] [--rounds=5] [--guard]
+        [--reference=COMMIT|none]
+    python scripts/bench_control.py --smoke    # tiny sizes (seconds), as CI runs it: not a measurement
+
+`--guard` adds `guard_rows` (current code, this process): the same step with the guard (docs/guard.md),
+target p99 ≤ 100 µs.
 """
 
 import argparse
@@ -26,12 +31,16 @@ from lerobot_latent import LatentController
 from lerobot_latent.checkpoints.latent_checkpoint import load_checkpoint
 from lerobot_latent.policies.latent_action import LatentActionConfig, LatentActionPolicy
 
+#: The paths timed, ours first and the baselines beside it (what the smoke test looks for in the output).
+FIGURES = (
+    "LatentController.step (ours)",
+    "eager torch decoder loop (baseline)",
+    "LeRobot pre → select_action → post",
+)
 #: Each path's targets (p50, p99) in µs; None: no target.
-TARGETS = {
-    "LatentController.step (ours)": (12.0, 30.0),
-    "eager torch decoder loop (baseline)": (None, None),
-    "LeRobot pre → select_action → post": (250.0, None),
-}
+TARGETS = dict(zip(FIGURES, ((12.0, 30.0), (None, None), (250.0, None)), strict=True))
+#: What `--smoke` changes (flags given explicitly still win): the current code alone, one short round.
+SMOKE = {"calls": 200, "rounds": 1, "reference": "none"}
 
 
 def paper_size_checkpoint(directory: str) -> str:
@@ -63,6 +72,55 @@ def latencies_us(fn: Callable[[], object], calls: int) -> np.ndarray:
         fn()
         out[i] = clock() - start
     return out / 1000.0
+
+
+def guard_rows(calls: int) -> list[tuple[str, np.ndarray]]:
+    """`LatentController.step` of one paper-size cVAE (5-joint planar arm, 2-axis stick) without and with
+    the guard, timed in this run: the guard's familiarity model holds 4,800 states (80 episodes of 60
+    frames, the eating study's size), its fallbacks at a familiar state (α = 1) and a far one (α = 0)."""
+    rng = np.random.default_rng(0)
+    steps = rng.normal(0, 0.02, (80, 60, 5)).cumsum(axis=1) + rng.normal(0, 0.3, (80, 1, 5))
+    states, episodes = steps.reshape(-1, 5), np.repeat(np.arange(80), 60)
+    ones = torch.ones(5)
+    stats = {
+        "observation.state": {"mean": torch.tensor(states.mean(0)).float(), "std": ones},
+        "action": {"mean": 0.0 * ones, "std": 0.2 * ones, "min": -ones, "max": ones},
+    }
+    features = {
+        "input_features": {"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(5,))},
+        "output_features": {"action": PolicyFeature(type=FeatureType.ACTION, shape=(5,))},
+    }
+    guards = {
+        "off": {},
+        "end_effector": {"guard_robot": "planar"},
+        "return": {"guard_task": "planar_sine"},
+    }
+    controllers = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for guard, fields in guards.items():
+            config = LatentActionConfig(model="cvae", latent_dim=2, guard=guard, **fields, **features)
+            torch.manual_seed(0)  # the same decoder weights for every guard
+            policy = LatentActionPolicy(config, dataset_stats=stats)
+            if guard != "off":
+                policy.fit_guard(states, episodes)
+            pre, post = make_pre_post_processors(config, dataset_stats=stats)
+            for item in (policy, pre, post):
+                item.save_pretrained(f"{tmp}/{guard}")
+            controllers[guard] = LatentController.from_checkpoint(load_checkpoint(f"{tmp}/{guard}"))
+    z, buttons = np.array([0.5, -0.3]), np.zeros(3)
+    familiar, far = states[1234], states[1234] + 1.5
+    rows = [("guard off (same run)", latencies_us(lambda: controllers["off"].step(z, familiar), calls))]
+    for guard in ("end_effector", "return"):
+        for name, q in (("α = 1", familiar), ("α = 0", far)):
+            controller = controllers[guard]
+            controller.reset()
+            rows.append(
+                (
+                    f"guard={guard}, {name}",
+                    latencies_us(lambda c=controller, q=q: c.step(z, q, buttons=buttons), calls),
+                )
+            )
+    return rows
 
 
 _paths: dict[str, tuple[Callable[[], object], int]] = {}
@@ -123,6 +181,10 @@ def main() -> None:
     parser.add_argument(
         "--reference", default=REFERENCE_COMMIT, help="commit of the previous code ('none': skip it)"
     )
+    parser.add_argument("--guard", action="store_true", help="also time the guarded step (guard_rows)")
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     reference = None if args.reference == "none" else args.reference
 
@@ -144,6 +206,11 @@ def main() -> None:
         )
         target = " / ".join("-" if t is None else f"≤ {t:g}" for t in TARGETS[name])
         print(f"{name:38s}{cells}   {target}")
+    if args.guard:
+        torch.set_num_threads(1)
+        print(f"\n{'guarded step, current code µs':40s} {'p50':>9s} {'p99':>9s}   target p99 ≤ 100")
+        for name, values in guard_rows(args.calls):
+            print(f"{name:40s} {np.percentile(values, 50):9.1f} {np.percentile(values, 99):9.1f}")
 
 
 if __name__ == "__main__":

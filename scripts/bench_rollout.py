@@ -17,11 +17,17 @@ The checkpoints are made once; the rates are measured for the previous code (the
 over the rounds. Target: planar_sine's `lerobot rollout` ≥ 0.5× its raw env.
 
     PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py [--tasks=planar_sine]
+    PYNPUT_BACKEND=dummy MUJOCO_GL=egl .venv/bin/python scripts/bench_rollout.py --smoke    # as CI runs it
+
+`--smoke` shrinks the sizes (planar_sine only, one sub-env, the fewest episodes, a few training and
+rollout steps, the current code alone in one round) so that the run takes seconds: its figures are not
+measurements.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import tempfile
 import time
@@ -52,6 +58,19 @@ from lerobot_latent.tasks.robosuite import RobosuiteFeedConfig  # noqa: E402
 from lerobot_latent.training.train import FastTrainConfig, save_run  # noqa: E402
 from lerobot_latent.training.trainer import train_latent_policy  # noqa: E402
 
+#: The three rates printed per task, the raw env's first (what the smoke test looks for in the output).
+FIGURES = ("raw env", "+ operator", "lerobot rollout")
+#: What `--smoke` changes (flags given explicitly still win).
+SMOKE = {
+    "tasks": "planar_sine",
+    "batch_size": 1,
+    "planar_episodes": 2,
+    "train_steps": 10,
+    "rollout_steps": 10,
+    "rounds": 1,
+    "reference": "none",
+}
+
 
 class WaveOperator(Operator):
     """A smooth random stick wave that never presses a button."""
@@ -74,12 +93,12 @@ class WaveOperatorConfig(OperatorConfig):
         return WaveOperator(axes)
 
 
-def checkpoint(cfg: LatentTaskConfig, root: Path, episodes: int) -> Path:
+def checkpoint(cfg: LatentTaskConfig, root: Path, episodes: int, steps: int) -> Path:
     """Record `episodes` demonstrations and save a briefly trained cAE with `latent_dim = operator_axes`."""
     data = DatasetRecordConfig(repo_id=f"local/{cfg.type}", root=str(root / "data"), num_episodes=episodes)
     dataset = record_dataset(RecordConfig(env=cfg, dataset=data))
     policy_cfg = LatentActionConfig(model="cae", latent_dim=cfg.operator_axes)
-    result = train_latent_policy(policy_cfg, dataset, steps=200, batch_size=128, progress=False)
+    result = train_latent_policy(policy_cfg, dataset, steps=steps, batch_size=128, progress=False)
     run = FastTrainConfig(dataset=DatasetConfig(repo_id=data.repo_id), policy=result.policy.config)
     return save_run(result, root / "run", run)
 
@@ -107,17 +126,20 @@ def task_config(name: str, operator: str) -> LatentTaskConfig:
 
 #: Target ratio of `lerobot rollout` to `raw env` per task (None: none).
 TARGETS = {"planar_sine": 0.5, "robosuite_feed": None}
-#: Demonstrations recorded per task for its checkpoint.
-EPISODES = {"planar_sine": 10, "robosuite_feed": 2}
 
 
-def rates(task: str, operator: str, path: str, batch_size: int) -> dict[str, float]:
+def rates(
+    task: str, operator: str, path: str, batch_size: int, rollout_steps: int | None
+) -> dict[str, float]:
     """The three rates of `task` with the checkpoint at `path` (in this process's code)."""
     torch.set_num_threads(1)
-    return bench(task_config(task, operator), Path(path), batch_size)
+    return bench(task_config(task, operator), Path(path), batch_size, rollout_steps)
 
 
-def bench(cfg: LatentTaskConfig, path: Path, batch_size: int) -> dict[str, float]:
+def bench(cfg: LatentTaskConfig, path: Path, batch_size: int, rollout_steps: int | None) -> dict[str, float]:
+    """The three rates (module docstring) of rollouts `rollout_steps` long (`None`: whole episodes)."""
+    if rollout_steps is not None:
+        cfg = dataclasses.replace(cfg, episode_length=rollout_steps)
     policy = get_policy_class("latent_action").from_pretrained(path)
     pre, post = make_pre_post_processors(
         policy.config,
@@ -133,10 +155,11 @@ def bench(cfg: LatentTaskConfig, path: Path, batch_size: int) -> dict[str, float
     elapsed = time.perf_counter() - start
     vec.close()
     actions = data[ACTION].numpy()
+    raw, operator, lerobot = FIGURES
     return {
-        "raw env": replay_rate(cfg, actions, seeds, with_operator=False),
-        "+ operator": replay_rate(cfg, actions, seeds, with_operator=True),
-        "lerobot rollout": actions.shape[0] * actions.shape[1] / elapsed,
+        raw: replay_rate(cfg, actions, seeds, with_operator=False),
+        operator: replay_rate(cfg, actions, seeds, with_operator=True),
+        lerobot: actions.shape[0] * actions.shape[1] / elapsed,
     }
 
 
@@ -145,26 +168,42 @@ def main() -> None:
     parser.add_argument("--operator", default="bench_wave", help="operator type (e.g. rational)")
     parser.add_argument("--batch_size", type=int, default=4, help="sub-envs of the rollout's vector env")
     parser.add_argument("--tasks", default="planar_sine,robosuite_feed", help="comma-separated tasks")
+    parser.add_argument("--planar_episodes", type=int, default=10, help="planar_sine episodes recorded")
+    parser.add_argument("--feed_episodes", type=int, default=2, help="robosuite_feed episodes recorded")
+    parser.add_argument("--train_steps", type=int, default=200, help="training steps of each cAE")
+    parser.add_argument("--rollout_steps", type=int, help="steps per rollout (default: the task's episode)")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds per version")
     parser.add_argument(
         "--reference", default=REFERENCE_COMMIT, help="commit of the previous code ('none': skip it)"
     )
+    parser.add_argument("--smoke", action="store_true", help=f"tiny sizes for CI: {SMOKE}")
+    if parser.parse_args().smoke:
+        parser.set_defaults(**SMOKE)
     args = parser.parse_args()
     torch.set_num_threads(1)
     reference = None if args.reference == "none" else args.reference
     tasks = args.tasks.split(",")
     if unknown := sorted(set(tasks) - set(TARGETS)):
         raise SystemExit(f"--tasks: unknown {unknown}; choose from {sorted(TARGETS)}.")
+    episodes = {"planar_sine": args.planar_episodes, "robosuite_feed": args.feed_episodes}
     with tempfile.TemporaryDirectory(prefix="bench_rollout_") as tmp:
         paths = {
-            name: checkpoint(task_config(name, args.operator), Path(tmp) / name, EPISODES[name])
+            name: checkpoint(
+                task_config(name, args.operator), Path(tmp) / name, episodes[name], args.train_steps
+            )
             for name in tasks
         }
         print(f"load average at start: {os.getloadavg()[0]:.2f}")
         with Versions("bench_rollout", reference) as versions:
             measured = {
                 name: versions.interleaved(
-                    "rates", name, args.operator, str(paths[name]), args.batch_size, rounds=args.rounds
+                    "rates",
+                    name,
+                    args.operator,
+                    str(paths[name]),
+                    args.batch_size,
+                    args.rollout_steps,
+                    rounds=args.rounds,
                 )
                 for name in tasks
             }
@@ -175,7 +214,7 @@ def main() -> None:
     )
     for name, results in measured.items():
         for version, rounds in results.items():
-            ratios = [r["lerobot rollout"] / r["raw env"] for r in rounds]
+            ratios = [r[FIGURES[2]] / r[FIGURES[0]] for r in rounds]
             for label in rounds[0]:
                 rate = np.median([r[label] for r in rounds])
                 print(f"{name:15s} {version:9s} {label:16s}: {rate:8.1f} env steps/s")

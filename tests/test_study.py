@@ -13,13 +13,9 @@ from lerobot_latent.studies.figures import MEASURES
 from lerobot_latent.studies.study import StudyConfig, run_study
 
 
-def test_tiny_eating_study_writes_results_tests_and_figures(tmp_path):
-    settings = EatingSettings(
-        participants=2, trials=1, familiarization=0, demonstrations=6, train_steps=200, workers=1
-    )
-    cfg = StudyConfig(study="eating", output_dir=str(tmp_path / "eating"), eating=settings)
-    run_study(cfg)
-    out = tmp_path / "eating"
+def test_tiny_eating_study_writes_results_tests_and_figures(tiny_eating_study):
+    """The CLI run shared with test_study_resume.py (`tests.conftest.TINY_EATING`)."""
+    out = tiny_eating_study
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {
         *CONDITIONS,
@@ -157,3 +153,13 @@ def test_the_eating_cvae_trains_with_relabeling_by_default_and_refuses_bad_setti
     assert EatingSettings(relabel_copies=0).cvae_config().relabel_copies == 0
     with pytest.raises(ValueError, match="--eating.relabel_copies"):
         StudyConfig(study="eating", eating=EatingSettings(relabel_copies=-1))
+
+
+def test_the_eating_demonstrations_have_coverage_by_default_and_refuse_bad_noise():
+    settings = EatingSettings()
+    assert settings.demonstrations_env().start_noise == 0.05 and settings.dart_noise == 0.03
+    assert EatingSettings(start_noise=0.0).demonstrations_env().start_noise == 0.0
+    with pytest.raises(ValueError, match="--eating.start_noise"):
+        StudyConfig(study="eating", eating=EatingSettings(start_noise=-0.1))
+    with pytest.raises(ValueError, match="--eating.dart_noise"):
+        StudyConfig(study="eating", eating=EatingSettings(dart_noise=float("nan")))

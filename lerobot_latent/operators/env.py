@@ -38,11 +38,14 @@ import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from lerobot.configs.policies import PreTrainedConfig
 
+from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.operator_contract import (
     NoOperatorConfig,
     Operator,
@@ -52,6 +55,8 @@ from lerobot_latent.foundations.operator_contract import (
 )
 from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, DONE, operator_observation
 from lerobot_latent.operators.oracle import InterfaceOracle
+from lerobot_latent.policies.latent_action import LatentActionPolicy
+from lerobot_latent.policies.latent_action.guard import Guard
 
 #: Types of the task's `info` entries an `EpisodeRecord` keeps as its `metrics`.
 SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
@@ -65,6 +70,7 @@ def make_task_env(
     num_modes: int = 1,
     participant: int | None = None,
     render_mode: str | None = None,
+    guard: str | None = None,
     **task_kwargs: Any,
 ) -> gym.Env:
     """The raw task `task_id`, wrapped with an operator unless `operator` is `None` (or type `none`).
@@ -77,6 +83,7 @@ def make_task_env(
         num_modes: Modes of the interface (the mode button cycles them).
         participant: Seed of the participant (see the module docstring).
         render_mode: "rgb_array" or `None`, forwarded to the task.
+        guard: A guarded latent_action checkpoint whose α `info["guard_alpha"]` reports (operator envs).
         **task_kwargs: The task's own arguments.
     """
     if task_id not in gym.registry:
@@ -85,8 +92,27 @@ def make_task_env(
     if operator is None or isinstance(operator, NoOperatorConfig):
         return env
     return OperatorEnv(
-        env, operator, view=view, axes=operator_axes, num_modes=num_modes, participant=participant
+        env,
+        operator,
+        view=view,
+        axes=operator_axes,
+        num_modes=num_modes,
+        participant=participant,
+        guard=guard,
     )
+
+
+def shadow_guard(path: str | Path) -> Guard:
+    """The guard of the latent_action checkpoint at `path`, loaded with the project's safe checks."""
+    folder = Path(path)
+    config = PreTrainedConfig.from_pretrained(folder) if (folder / "config.json").is_file() else None
+    if config is None or config.type != "latent_action" or config.guard == "off":
+        raise ValueError(
+            f"--env.guard={path}: not a latent_action checkpoint with a guard; pass the --policy.path of a "
+            "policy trained with --policy.guard=end_effector|return, or leave --env.guard unset."
+        )
+    refuse_unsafe_processors(folder)
+    return LatentActionPolicy.from_pretrained(folder).guard_runtime()
 
 
 @dataclass
@@ -102,6 +128,11 @@ class EpisodeRecord:
         end_effector: End-effector position per observation, `(T + 1, k)`.
         robot_state: The robot's state per observation (`agent_pos`: what the policy is conditioned on),
             `(T + 1, d)`; empty for tasks whose observation has no `agent_pos`.
+        environment_state: The task's `environment_state` per observation, `(T + 1, e)`; empty for tasks
+            without one.
+        actions: The action the task was given at each step, `(T, action_dim)`: with `robot_state` and
+            `environment_state`, the trial as a demonstration (`studies.harmonic`).
+        task: The task's instruction at the reset (`info["task"]`; empty if it gives none).
         success: `info["is_success"]` per observation.
         done_pressed: Whether the episode ended by the done button.
         metrics: The task's own scalar `info` entries at the latest observation (e.g. Grasp's
@@ -109,6 +140,8 @@ class EpisodeRecord:
         metrics_max: The largest value of each of those entries over the episode (a bool: whether it
             was ever true), so how far a trial got is known even when it ends in a timeout.
         metrics_min: The smallest value of each over the episode.
+        guard_alpha: With a guard (`guard=`), α per observation: the latent action's share of the
+            command the policy gives at that observation.
     """
 
     participant: int
@@ -118,11 +151,15 @@ class EpisodeRecord:
     buttons: list[np.ndarray] = field(default_factory=list)
     end_effector: list[np.ndarray] = field(default_factory=list)
     robot_state: list[np.ndarray] = field(default_factory=list)
+    environment_state: list[np.ndarray] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)
+    task: str = ""
     success: list[bool] = field(default_factory=list)
     done_pressed: bool = False
     metrics: dict[str, float] = field(default_factory=dict)
     metrics_max: dict[str, float] = field(default_factory=dict)
     metrics_min: dict[str, float] = field(default_factory=dict)
+    guard_alpha: list[float] = field(default_factory=list)
 
     @property
     def steps(self) -> int:
@@ -149,6 +186,8 @@ class OperatorEnv(gym.Wrapper):
         axes: Axes of the stick.
         num_modes: Modes of the interface.
         participant: Seed of the participant; `None` takes the first reset's seed.
+        guard: A guarded latent_action checkpoint: its α goes into `info["guard_alpha"]` (a shadow
+            copy of its guard, fed the observed states as the evaluated policy is).
     """
 
     def __init__(
@@ -159,6 +198,7 @@ class OperatorEnv(gym.Wrapper):
         axes: int = 1,
         num_modes: int = 1,
         participant: int | None = None,
+        guard: str | None = None,
     ):
         super().__init__(env)
         if axes < 1 or num_modes < 1:
@@ -178,6 +218,8 @@ class OperatorEnv(gym.Wrapper):
             if getattr(operator, "expert", False)
             else None
         )
+        #: The shadow of the evaluated policy's guard (`guard=`), whose α goes into `info`.
+        self.guard = None if guard is None else shadow_guard(guard)
         self.participant = participant
         self.operator: Operator | None = None
         self.episodes: list[EpisodeRecord] = []
@@ -216,12 +258,19 @@ class OperatorEnv(gym.Wrapper):
         self.operator.reset(self._operator_rng)
         if self.oracle is not None:
             self.oracle.reset()
-        self.episodes.append(EpisodeRecord(participant=self.participant, seed=seed, goal=self._goal))
+        if self.guard is not None:
+            self.guard.reset()
+        self.episodes.append(
+            EpisodeRecord(
+                participant=self.participant, seed=seed, goal=self._goal, task=str(info.get("task", ""))
+            )
+        )
         observation, info, done = self._operate(observation, info)
         self._done_pending = done
         return observation, info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        self.episodes[-1].actions.append(np.array(action, dtype=np.float32))
         observation, reward, terminated, truncated, info = self.env.step(action)
         observation, info, done = self._operate(observation, info)
         done, self._done_pending = done or self._done_pending, False
@@ -248,11 +297,17 @@ class OperatorEnv(gym.Wrapper):
             "participant": self.participant,
         }
         record = self.episodes[-1]
+        if self.guard is not None:
+            state = np.asarray(observation["agent_pos"], dtype=np.float64)[None]
+            info["guard_alpha"] = float(self.guard.update_alpha(state, np.isfinite(state).all(1))[0])
+            record.guard_alpha.append(info["guard_alpha"])
         record.latent.append(command.latent)
         record.buttons.append(command.buttons)
         record.end_effector.append(end_effector)
         if "agent_pos" in observation:
             record.robot_state.append(np.array(observation["agent_pos"], dtype=np.float32))
+        if "environment_state" in observation:
+            record.environment_state.append(np.array(observation["environment_state"], dtype=np.float32))
         record.success.append(info["is_success"])
         record.metrics = metrics
         for key, value in metrics.items():

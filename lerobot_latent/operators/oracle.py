@@ -28,7 +28,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
@@ -36,6 +35,7 @@ from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import InputMissingError
 from lerobot_latent.foundations.operator_contract import TaskView
 from lerobot_latent.foundations.operator_input import BUTTONS, CARRIER, operator_observation
+from lerobot_latent.foundations.policy_config import load_policy_config
 
 #: The flag that names the interface checkpoint the oracle loads.
 INTERFACE_FLAG = "--env.operator.interface"
@@ -92,16 +92,20 @@ class MujocoKinematics(Kinematics):
         saved = {name: np.array(getattr(data, name)) for name in ("qpos", *KINEMATIC_FIELDS)}
         joints = task.arm_qpos_indexes
         limit = task.max_joint_velocity
+        rows = np.vstack([np.zeros(len(joints)), np.clip(actions[:, : len(joints)], -limit, limit)])
+        # Equal rows (a switch's dwell, the zero input) move the arm alike: each distinct one is run once.
+        distinct, inverse = np.unique(rows, axis=0, return_inverse=True)
         try:
             positions = []
-            for row in (np.zeros(len(joints)), *np.clip(actions[:, : len(joints)], -limit, limit)):
+            for row in distinct:
                 data.qpos[joints] = saved["qpos"][joints] + row * env.dt
                 mujoco.mj_kinematics(model, data)
                 positions.append(np.asarray(view.position(env), dtype=np.float64))
         finally:
             for name, value in saved.items():
                 getattr(data, name)[...] = value
-        return np.stack(positions[1:]) - positions[0]
+        moved = np.stack(positions)[inverse.reshape(-1)]
+        return moved[1:] - moved[0]
 
 
 def kinematics_of(env: gym.Env) -> Kinematics:
@@ -132,7 +136,7 @@ def load_interface(path: str | Path | None) -> tuple[Any, Any, Any]:
             "pretrained_model folder of the evaluated policy (the same folder as --policy.path)."
         )
     refuse_unsafe_processors(folder)
-    config = PreTrainedConfig.from_pretrained(folder)
+    config = load_policy_config(folder)
     config.device = "cpu"
     policy = get_policy_class(config.type).from_pretrained(folder, config=config).eval()
     if not hasattr(policy, "branch"):

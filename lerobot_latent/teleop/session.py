@@ -15,11 +15,20 @@ wrapper places it (`operator_observation`), and the done button ends the episode
 LeRobot's observation path (`preprocess_observation`, env and policy preprocessors), `select_action`,
 the postprocessor (which clips) and a final check against the env's action space.
 
+A policy with a guard (`--policy.guard`, docs/guard.md) prints every hand-over ("step 41: the guard
+hands control to the fallback (α 0.40)" and back), and `--overlay=true` shows who is in control.
+
 Outputs in `--output_dir`: `session.mp4` (the rendered frames, `--video=true`, with the stick and mode
 drawn in with `--overlay=true`) and, with `--record=true`, a LeRobotDataset in `dataset/` holding state,
 environment state, action, `observation.latent` and `observation.buttons`. Ctrl-C (or SIGTERM) stops after
 the current step and leaves a finalized dataset with every episode so far (the interrupted one included)
 and the video; so does a device unplugged mid-session, after one step with its zero command.
+
+The input watchdog: the session reads the device right before the policy acts on an observation (not
+before the step's render or a realtime pause; the env's own read in the step gives its done button), so the
+input is as fresh as the device. A read that fails or raises, or no successful read within
+`--teleop.stale_input_s` (a read that stalled), makes the stick and buttons the policy sees, and the
+session records, zero (`LatentDeviceTeleop.operator_input`).
 
 `--display_data=true` logs each step to rerun as `lerobot-teleoperate --display_data=true` does (the
 entities are listed in `lerobot_latent.teleop.live_view`): to a spawned viewer, to a remote one
@@ -54,7 +63,9 @@ import lerobot_policy_latent_action  # noqa: F401  (registers the policy and env
 from lerobot_latent.foundations.checkpoint_files import refuse_unsafe_processors
 from lerobot_latent.foundations.cli import run_cli
 from lerobot_latent.foundations.operator_contract import Operator, OperatorConfig, OperatorInput, OperatorView
-from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT
+from lerobot_latent.foundations.operator_input import BUTTONS, OBS_BUTTONS, OBS_LATENT, operator_observation
+from lerobot_latent.foundations.policy_config import load_policy_config
+from lerobot_latent.policies.latent_action.guard import in_control
 from lerobot_latent.recording.episodes import save_episode
 from lerobot_latent.recording.interrupt import StopFlag, stop_on_signals
 from lerobot_latent.tasks.base import LatentTaskConfig
@@ -151,9 +162,7 @@ class TeleopConfig:
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
-            self.policy = PreTrainedConfig.from_pretrained(
-                policy_path, cli_overrides=parser.get_cli_overrides("policy")
-            )
+            self.policy = load_policy_config(policy_path, cli_overrides=parser.get_cli_overrides("policy"))
             self.policy.pretrained_path = Path(policy_path)
         if not isinstance(self.env, LatentTaskConfig):
             raise ValueError(f"--env.type must be a lerobot-latent task, got {self.env.type!r}.")
@@ -287,6 +296,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     task = f"teleoperate {cfg.env.type}"
     rendering = cfg.video or cfg.display_data
     device_lost = False
+    paced = time.perf_counter()
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
     try:
         if cfg.display_data:
@@ -311,15 +321,21 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
             frame = env.call("render")[0] if rendering else None
             if cfg.video:
                 frames.append(overlaid(cfg, frame, observation, policy))
-            done, success, episode_steps = False, False, 0
-            gone = device is not None and device.lost
+            done, success, episode_steps, owner = False, False, 0, "latent"
             progress = tqdm(total=cfg.env.episode_length, desc=f"episode {episode}", leave=False)
             while not done and not stop.is_set():
-                start = time.perf_counter()
+                if realtime:  # pace the steps first: the device is read after the pause
+                    time.sleep(max(0.0, paced + 1.0 / cfg.env.fps - time.perf_counter()))
+                    paced = time.perf_counter()
+                if device is not None:  # the input right before the policy acts (see the module docstring)
+                    command = device.operator_input(observation["latent"].shape[-1])
+                    observation = with_input(observation, command)
+                device_lost = device is not None and device.lost
                 batch = preprocess_observation(observation)
                 batch = pre(env_pre(add_envs_task(env, batch)))
                 with torch.inference_mode():
                     action = post(policy.select_action(batch))
+                owner = announce_hand_over(policy, owner, episode_steps)
                 action = env_post({ACTION: action})[ACTION].to("cpu").numpy()
                 action = safe_action(action[0], env.single_action_space)
                 if dataset is not None:
@@ -329,9 +345,7 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     compress = cfg.display_compressed_images or remote_viewer
                     log_step(steps + episode_steps, observation, frame, action, latent, compress)
                 observation, _, terminated, truncated, info = env.step(action[None])
-                # The step after the device went missing sent the zero command; the session ends there.
-                device_lost = gone
-                gone = device is not None and device.lost
+                # A lost device gave this step's zero command; the session ends with it.
                 ended = bool(terminated[0] or truncated[0])
                 success = bool(info["final_info"]["is_success"][0]) if ended else bool(info["is_success"][0])
                 done = ended or device_lost
@@ -342,8 +356,6 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
                     frames.append(overlaid(cfg, frame, observation, policy))
                 if viewer and isinstance(cfg.env, RobosuiteTaskConfig):
                     env.envs[0].unwrapped.task_env.render()
-                if realtime:
-                    time.sleep(max(0.0, 1.0 / cfg.env.fps - (time.perf_counter() - start)))
             progress.close()
             steps += episode_steps
             successes.append(success)
@@ -374,13 +386,40 @@ def run_session(cfg: TeleopConfig, stop: StopFlag | None = None) -> SessionResul
     )
 
 
+def with_input(observation: dict[str, Any], command: OperatorInput) -> dict[str, Any]:
+    """The batched (one env) observation with `command` as the operator's input."""
+    return {**observation, **operator_observation(command.latent[None], command.buttons[None])}
+
+
+def guard_control(policy: Any) -> tuple[str, float] | None:
+    """Who drives the arm under a guarded policy after its last step (`in_control`) and α; `None`
+    without a guard or before its first step."""
+    alpha = getattr(policy, "guard_alpha", None)
+    return None if alpha is None else (in_control(float(alpha[0])), float(alpha[0]))
+
+
+def announce_hand_over(policy: Any, owner: str, step: int) -> str:
+    """Print a hand-over of a guarded policy (the guard takes over, or gives the latent action back);
+    return who is in control now."""
+    control = guard_control(policy)
+    if control is None or control[0] == owner:
+        return owner
+    tqdm.write(f"step {step}: the guard hands control to the {control[0]} (α {control[1]:.2f})")
+    return control[0]
+
+
 def overlaid(
     cfg: TeleopConfig, frame: np.ndarray, observation: dict[str, np.ndarray], policy: Any
 ) -> np.ndarray:
-    """The video frame, with the stick input and the active mode drawn in if `--overlay=true`."""
+    """The video frame, with the stick input, the active mode and (guarded policies) who is in control
+    drawn in if `--overlay=true`."""
     if not cfg.overlay:
         return frame
-    return draw_overlay(frame, observation["latent"][0], observation["buttons"][0], active_mode(policy))
+    control = guard_control(policy)
+    label = None if control is None else f"{control[0]} α {control[1]:.2f}"
+    return draw_overlay(
+        frame, observation["latent"][0], observation["buttons"][0], active_mode(policy), label
+    )
 
 
 @parser.wrap()

@@ -18,6 +18,7 @@ action entry.
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -34,6 +35,14 @@ from torch import Tensor, nn
 from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
 from lerobot_latent.policies.latent_action.folding import FoldedNetwork, fold_affine_maps
+from lerobot_latent.policies.latent_action.guard import (
+    Guard,
+    GuardModel,
+    dataset_states,
+    fit_familiarity,
+    guard_inputs,
+    make_fallback,
+)
 from lerobot_latent.policies.latent_action.model_card import make_model_card
 from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
 from lerobot_latent.policies.latent_action.relabel import VelocitySemantics, relabel
@@ -332,6 +341,32 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             self.relabel_velocity_of = self.check_velocity_semantics()
             if dataset_stats is not None and dataset_meta is not None:
                 self.set_relabel_frame(dataset_stats, dataset_meta.fps)
+        #: The guard's checkpoint tensors (`config.guard`), its run-time state, and the last step's α.
+        self.guard_model: GuardModel | None = None
+        self._guard: Guard | None = None
+        self.guard_alpha: np.ndarray | None = None
+        if config.guard != "off":
+            self.guard_model = GuardModel(config)
+            if dataset_stats is not None:
+                self.guard_model.set_units(config, dataset_stats)
+                make_fallback(config, self.guard_model.units())  # a fallback that cannot work stops here
+                if dataset_meta is not None and not config.guard_states:
+                    self.fit_guard(*dataset_states(dataset_meta.root))
+
+    def fit_guard(self, states: np.ndarray, episodes: np.ndarray) -> None:
+        """Fit the guard's familiarity model on training states `(n, d)` (state units) and their episode
+        indices, and store it (`config.guard_states` becomes its size). Both trainers call it: LeRobot's
+        through `__init__` on every episode of the dataset, `lerobot-latent-train` on its training split."""
+        parts = fit_familiarity(self.config, states, episodes)
+        self.config.guard_states = len(parts.states)
+        self.guard_model.set_parts(parts)
+        self._guard = None
+
+    def guard_runtime(self) -> Guard:
+        """The guard at run time (built from the checkpoint's tensors on first use)."""
+        if self._guard is None:
+            self._guard = Guard(self.guard_model, self.config)
+        return self._guard
 
     def check_velocity_semantics(self) -> tuple[int | None, ...]:
         """The task's declaration (`config.relabel_task`), checked against the action and state sizes."""
@@ -380,6 +415,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             policy.config.exact_zero_input = False
             for parameter in policy.model.decoder.parameters():
                 parameter.requires_grad_(True)
+        if policy.guard_model is not None:
+            policy._guard = None
+            try:
+                policy.guard_runtime()  # a malformed guard is refused at load, not at the first step
+            except ValueError as error:
+                raise ValueError(f"{pretrained_name_or_path}: {error}") from None
         return policy
 
     def generate_model_card(
@@ -404,9 +445,12 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Start new episodes: the gripper button's latched state (with `gripper_action_index`) is
-        cleared; otherwise the policy is stateless."""
+        """Start new episodes: the gripper button's latched state (with `gripper_action_index`) and the
+        guard's state (α and the fallback's mode) are cleared; otherwise the policy is stateless."""
         self._gripper_state = None
+        self.guard_alpha = None
+        if self._guard is not None:
+            self._guard.reset()
 
     def gripper_state(self, batch: dict[str, Any], rows: int) -> np.ndarray:
         """Latch this step's gripper button (`observation.buttons`; none pressed if absent) into the
@@ -421,10 +465,15 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return self._gripper_state
 
     def branch(self, rows: int, mode: int | None = None) -> LatentActionPolicy:
-        """Itself: the policy is stateless, so probing candidate inputs cannot change it (one mode: 0)."""
-        if mode not in (None, 0):
-            raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
-        return self
+        """Itself without a guard: the policy is stateless, so probing candidate inputs cannot change it
+        (one mode: 0). With a guard, a copy whose guard state is row 0's (in the fallback's `mode`)."""
+        if self.guard_model is None:
+            if mode not in (None, 0):
+                raise ValueError(f"A latent_action policy has one mode (0), got mode {mode}.")
+            return self
+        branch = copy.copy(self)
+        branch._guard = self.guard_runtime().branch(rows, mode)
+        return branch
 
     def condition(self, batch: dict[str, Tensor]) -> Tensor:
         """The conditioning state: `config.condition_keys` concatenated."""
@@ -607,6 +656,8 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         action = decoder.network(latent, state)
         if decoder.network.exact and not norm_sq.all():
             action[norm_sq == 0.0] = decoder.zero_action
+        if self.guard_model is not None:
+            action = self.guarded(batch, latent, state, action, finite)
         resting = norm_sq < self.config.deadband * self.config.deadband
         index = self.config.gripper_action_index
         if index is None:
@@ -621,6 +672,24 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             action[:, index] = scale * gripper + offset
             action[~finite] = np.nan
         return torch.from_numpy(action.astype(decoder.numpy_dtype)).to(decoder.device)
+
+    def guarded(
+        self,
+        batch: dict[str, Any],
+        stick: np.ndarray,
+        state: np.ndarray,
+        action: np.ndarray,
+        valid: np.ndarray,
+    ) -> np.ndarray:
+        """α·φ + (1 − α)·fallback, normalized (`guard.py`); the step's α is kept in `guard_alpha`."""
+        stick, buttons, raw = guard_inputs(
+            batch, torch.from_numpy(stick), torch.from_numpy(state), self.guard_model
+        )
+        alpha, fallback = self.guard_runtime().step(stick, buttons, raw, valid)
+        self.guard_alpha = alpha
+        units = self._guard.units
+        fallback = fallback * units["action_scale"] + units["action_offset"]
+        return alpha[:, None] * action + (1.0 - alpha[:, None]) * fallback
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
