@@ -25,7 +25,7 @@ from lerobot_latent.studies.rollouts import measure
 from lerobot_latent.tasks.planar.configs import PlanarSineEnvConfig
 from lerobot_latent.teleop.session import announce_hand_over
 from lerobot_latent.training.trainer import train_latent_policy
-from tests.test_pre_restructure_fixture import FIXTURE, commands
+from tests.test_pre_restructure_fixture import FIXTURE, assert_same_commands, commands
 
 DIM = 5  # planar_sine's 5-joint arm: state = joint angles, action = joint velocities
 
@@ -220,10 +220,11 @@ def test_a_checkpoint_saved_before_the_guard_has_none_and_gives_the_same_command
     checkpoint = load_checkpoint(FIXTURE / "run" / "pretrained_model")
     assert checkpoint.policy.config.guard == "off" and checkpoint.policy.guard_model is None
     saved = json.loads((FIXTURE / "expected.json").read_text())
-    got = commands(checkpoint)
-    for name in ("controller", "select_action"):
-        expected = np.array([[float.fromhex(v) for v in row] for row in saved[name]])
-        np.testing.assert_array_equal(got[name], expected)
+    expected = {
+        name: np.array([[float.fromhex(v) for v in row] for row in saved[name]])
+        for name in ("controller", "select_action")
+    }
+    assert_same_commands(commands(checkpoint), expected)
 
 
 def test_a_malformed_guard_is_refused_at_load(tmp_path):

@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -34,6 +34,7 @@ from torch import Tensor, nn
 
 from lerobot_latent.foundations.operator_input import GRIPPER, OBS_BUTTONS, latch_gripper
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
+from lerobot_latent.policies.latent_action.folding import FoldedNetwork, fold_affine_maps
 from lerobot_latent.policies.latent_action.guard import (
     Guard,
     GuardModel,
@@ -48,26 +49,28 @@ from lerobot_latent.policies.latent_action.relabel import VelocitySemantics, rel
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
 
-def as_rows(value: Any, key: str, width: int, dtype: torch.dtype) -> Tensor:
-    """`value` (tensor, NumPy array or list of reals) as a `(B, width)` tensor of `dtype`, else an error."""
+def as_rows(value: Any, key: str, width: int, dtype: np.dtype) -> np.ndarray:
+    """`value` (tensor, NumPy array or list of reals) as a `(B, width)` array of `dtype`, else an error."""
     if isinstance(value, np.ma.MaskedArray):
         raise ValueError(f"'{key}' is a masked array; fill it (e.g. .filled(np.nan)) for a zero action.")
-    if not isinstance(value, Tensor):
+    if isinstance(value, Tensor):
+        if value.dtype == torch.bool or value.is_complex():
+            raise ValueError(f"'{key}' must hold real numbers, got a {value.dtype} tensor.")
+        value = value.detach().cpu()
+        array = (value.float() if value.dtype == torch.bfloat16 else value).numpy()
+    else:
         array = np.asarray(value)
         if array.dtype.kind not in "fiu":
             raise ValueError(f"'{key}' must hold real numbers, got {array.dtype} values ({value!r:.60}).")
-        value = torch.from_numpy(array)
-    if value.dtype == torch.bool or value.is_complex():
-        raise ValueError(f"'{key}' must hold real numbers, got a {value.dtype} tensor.")
-    if value.dim() == 0:
+    if array.ndim == 0:
         raise ValueError(f"'{key}' is a scalar; give it shape (batch, {width}) or ({width},).")
-    rows = value.to(dtype).reshape(1, -1) if value.dim() == 1 else value.to(dtype)
-    if rows.dim() != 2 or rows.shape[-1] != width:
+    rows = array.reshape(1, -1) if array.ndim == 1 else array
+    if rows.ndim != 2 or rows.shape[-1] != width:
         raise ValueError(
             f"'{key}' must have {width} entries per row, shape (batch, {width}), "
-            f"got shape {tuple(value.shape)}."
+            f"got shape {tuple(array.shape)}."
         )
-    return rows
+    return rows.astype(dtype, copy=False)
 
 
 def linear_layers(module: nn.Module) -> list[nn.Linear]:
@@ -147,6 +150,18 @@ class LatentScaleNorm(nn.Module):
         return latent / rms
 
 
+class RunTimeDecoder(NamedTuple):
+    """What `select_action` decodes with: the decoder as a NumPy `FoldedNetwork` on stick inputs (the
+    stick map folded in, normalized state in, normalized action out) and the buffers it reads, in float64."""
+
+    network: FoldedNetwork
+    zero_action: np.ndarray
+    gripper_affine: np.ndarray | None
+    dtype: torch.dtype
+    numpy_dtype: np.dtype
+    device: torch.device
+
+
 class LatentActionModel(nn.Module):
     """Encoder and decoder of one of the five embeddings (see module docstring)."""
 
@@ -183,6 +198,16 @@ class LatentActionModel(nn.Module):
         if config.gripper_action_index is not None:
             # The gripper entry's normalization (normalized = scale * value + offset), from the stats.
             self.register_buffer("gripper_affine", torch.tensor([1.0, 0.0]))
+        self._linear = linear_layers(self.decoder)
+        buffers = ["latent_scale", "latent_rotation", "zero_action"]
+        if config.gripper_action_index is not None:
+            buffers.append("gripper_affine")
+        #: Where `run_time_decoder` reads each tensor it depends on: (a module's dictionary, name).
+        self._run_time_sources = [
+            *[(layer._parameters, name) for layer in self._linear for name in ("weight", "bias")],
+            *[(self._buffers, name) for name in buffers],
+        ]
+        self._run_time: tuple[tuple, RunTimeDecoder] | None = None
 
     def encode(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor | None]:
         """Return the latent (the posterior mean for VAEs) and, for VAEs, the log-variance."""
@@ -216,6 +241,62 @@ class LatentActionModel(nn.Module):
         `x` (clipped to `±latent_range`) is the latent `M x`. `select_action`, the evaluation's decoders
         and `LatentController` all use it. In float64: the product of the float32 buffers, exactly."""
         return self.latent_scale.double()[:, None] * self.latent_rotation.double()
+
+    def run_time_decoder(self) -> RunTimeDecoder:
+        """The decoder `select_action` runs (`RunTimeDecoder`): the same function as `stick_to_latent`
+        then `decode` (within float rounding), without a torch call per layer.
+
+        In eval mode it is kept between calls and rebuilt when a tensor it reads is replaced or changed
+        through torch (loading a state dict, an in-place update, a move to another device or dtype),
+        and whenever the mode changes; in training mode (where an optimizer may update the weights
+        without torch noticing, as fused Adam does) it is rebuilt on every call.
+        """
+        # Looked up in the modules' own dictionaries (cheaper than attribute access on a module).
+        tensors = [store[name] for store, name in self._run_time_sources]
+        if self.training:
+            return self._fold_decoder(tensors[0])
+        key = (self.config.exact_zero_input, *[(t._version, t.data_ptr()) for t in tensors])
+        cached = self._run_time
+        if cached is None or cached[0] != key:
+            cached = self._run_time = (key, self._fold_decoder(tensors[0]))
+        return cached[1]
+
+    def train(self, mode: bool = True) -> LatentActionModel:
+        """`nn.Module.train`; also drops the kept `run_time_decoder`."""
+        self._run_time = None
+        return super().train(mode)
+
+    def _fold_decoder(self, parameter: Tensor) -> RunTimeDecoder:
+        config, d = self.config, self.config.latent_dim
+        layers = [
+            (m.weight.detach().cpu().double().numpy(), m.bias.detach().cpu().double().numpy())
+            for m in self._linear
+        ]
+        action_dim, state_dim = layers[-1][1].shape[0], layers[0][0].shape[1] - d
+        folded = fold_affine_maps(
+            layers,
+            d,
+            config.is_conditional,
+            self.stick_map().cpu().numpy(),
+            np.ones(state_dim),
+            np.zeros(state_dim),
+            np.ones(action_dim),
+            np.zeros(action_dim),
+        )
+        zero_action = self.zero_action.detach().cpu().double().numpy()
+        gripper = None
+        if config.gripper_action_index is not None:
+            gripper = self.gripper_affine.detach().cpu().double().numpy()
+        return RunTimeDecoder(
+            network=FoldedNetwork(
+                folded, d, config.is_conditional, zero_action if config.exact_zero_input else None
+            ),
+            zero_action=zero_action,
+            gripper_affine=gripper,
+            dtype=parameter.dtype,
+            numpy_dtype=torch.empty(0, dtype=parameter.dtype).numpy().dtype,
+            device=parameter.device,
+        )
 
     def stick_to_latent(self, stick: Tensor) -> Tensor:
         """The latent of a stick input: clipped to `±latent_range`, rotated, then calibrated."""
@@ -507,12 +588,19 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         return latent
 
     def operator_input(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor]:
-        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)`.
+        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)` as
+        tensors of the model's dtype (`operator_rows`)."""
+        decoder = self.model.run_time_decoder()
+        latent, state = self.operator_rows(batch, decoder.numpy_dtype)
+        return torch.from_numpy(latent).to(decoder.dtype), torch.from_numpy(state).to(decoder.dtype)
 
-        Accepts tensors, NumPy arrays or lists of any real dtype (cast to the model's), batched or one
-        unbatched row; anything else raises an error naming the key and the expected shape.
+    def operator_rows(self, batch: dict[str, Any], dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+        """The operator's latent `(B, latent_dim)` and the conditioning state `(B, condition_dim)` as
+        float64 arrays of values rounded to `dtype` (the model's).
+
+        Accepts tensors, NumPy arrays or lists of any real dtype, batched or one unbatched row; anything
+        else raises an error naming the key and the expected shape.
         """
-        dtype = next(self.model.decoder.parameters()).dtype
         features = self.config.input_features
         key = self.config.latent_key
         if key not in batch:
@@ -536,65 +624,82 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
                     f"select_action needs '{name}' (shape (batch, {features[name].shape[0]})) to decode the "
                     f"latent, but the batch only has {sorted(batch)}."
                 )
-            states.append(as_rows(batch[name], name, features[name].shape[0], dtype))
-        for name, rows in zip(self.config.condition_keys, states, strict=True):
+            rows = as_rows(batch[name], name, features[name].shape[0], dtype)
             if rows.shape[0] != latent.shape[0]:
                 raise ValueError(
                     f"select_action got {latent.shape[0]} rows in '{key}' but {rows.shape[0]} in '{name}'; "
                     "give one state per latent."
                 )
-        state = torch.cat(states, dim=-1)
-        return latent.to(state.device), state
+            states.append(rows)
+        state = states[0] if len(states) == 1 else np.concatenate(states, axis=-1)
+        return latent.astype(np.float64), state.astype(np.float64)
 
-    def in_deadband(self, latent: Tensor) -> Tensor:
-        """Rows whose latent has Euclidean norm below `config.deadband` (float64, like LatentController)."""
-        return torch.linalg.vector_norm(latent, dim=-1, dtype=torch.float64) < self.config.deadband
-
-    @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """Decode the operator's stick input into a (normalized) action of shape `(B, action_dim)`.
 
-        The input is clipped to `±latent_range`, then calibrated and aligned (`stick_to_latent`). Rows
+        The input is clipped to `±latent_range`, then calibrated and aligned (`stick_to_latent`), and
+        decoded (`decode`) by the same function in NumPy (`LatentActionModel.run_time_decoder`: one
+        network with the stick map folded in, float64, within float rounding of the torch modules). Rows
         whose input lies inside the deadband, or whose input or state is not finite, come out as NaN,
         which the postprocessor's `latent_action_safety` step turns into a zero action. (A zero
         *command* is a zero in action units, which is not zero in the normalized units returned here, so
-        it is written after the unnormalizer.) With `gripper_action_index`, that entry is the latched
+        it is written after the unnormalizer.) With `exact_zero_input`, an input of exactly zero gives
+        exactly the normalized zero command. With `gripper_action_index`, that entry is the latched
         gripper state (`gripper_state`), and deadband rows are the zero command with it (non-finite rows
         stay all zero). This is the same rule as `LatentController.step`, so both paths give the same
         command.
         """
-        stick, state = self.operator_input(batch)
-        invalid = ~(torch.isfinite(stick).all(-1) & torch.isfinite(state).all(-1))
-        resting = self.in_deadband(stick) & ~invalid
-        latent = self.model.stick_to_latent(torch.nan_to_num(stick))
-        was_training = self.training
-        self.eval()
-        action = self.model.decode(latent, torch.nan_to_num(state))
-        self.train(was_training)
+        decoder = self.model.run_time_decoder()
+        latent, state = self.operator_rows(batch, decoder.numpy_dtype)
+        # Squared norms: non-finite exactly for rows with a NaN or inf (float32 values cannot overflow
+        # a float64 square).
+        norm_sq = np.einsum("ij,ij->i", latent, latent)
+        finite = np.isfinite(norm_sq + np.einsum("ij,ij->i", state, state))
+        if not finite.all():
+            latent = np.where(finite[:, None], latent, 0.0)
+            state = np.where(finite[:, None], state, 0.0)
+            norm_sq = np.where(finite, norm_sq, 0.0)
+        limit = self.config.latent_range
+        # Inside the range ball every entry is within the range (margin: the sum's rounding).
+        if norm_sq.max(initial=0.0) >= limit * limit * (1.0 - 1e-9):
+            latent = np.clip(latent, -limit, limit)
+        action = decoder.network(latent, state)
+        if decoder.network.exact and not norm_sq.all():
+            action[norm_sq == 0.0] = decoder.zero_action
         if self.guard_model is not None:
-            action = self.guarded(batch, stick, state, action, ~invalid)
+            action = self.guarded(batch, latent, state, action, finite)
+        resting = norm_sq < self.config.deadband * self.config.deadband
         index = self.config.gripper_action_index
         if index is None:
-            action[invalid | resting] = torch.nan
-            return action
-        gripper = torch.as_tensor(self.gripper_state(batch, len(action)), dtype=action.dtype)
-        action[resting] = self.model.zero_action.to(action.dtype)
-        scale, offset = self.model.gripper_affine.to(action.dtype)
-        action[:, index] = scale * gripper.to(action.device) + offset
-        action[invalid] = torch.nan
-        return action
+            stopped = resting | ~finite
+            if stopped.any():
+                action[stopped] = np.nan
+        else:
+            resting &= finite
+            gripper = self.gripper_state(batch, len(action))
+            action[resting] = decoder.zero_action
+            scale, offset = decoder.gripper_affine
+            action[:, index] = scale * gripper + offset
+            action[~finite] = np.nan
+        return torch.from_numpy(action.astype(decoder.numpy_dtype)).to(decoder.device)
 
-    def guarded(self, batch: dict[str, Any], stick: Tensor, state: Tensor, action: Tensor, valid: Tensor):
+    def guarded(
+        self,
+        batch: dict[str, Any],
+        stick: np.ndarray,
+        state: np.ndarray,
+        action: np.ndarray,
+        valid: np.ndarray,
+    ) -> np.ndarray:
         """α·φ + (1 − α)·fallback, normalized (`guard.py`); the step's α is kept in `guard_alpha`."""
-        model = self.guard_model
-        stick, buttons, raw = guard_inputs(batch, torch.nan_to_num(stick), torch.nan_to_num(state), model)
-        alpha, fallback = self.guard_runtime().step(stick, buttons, raw, valid.cpu().numpy())
+        stick, buttons, raw = guard_inputs(
+            batch, torch.from_numpy(stick), torch.from_numpy(state), self.guard_model
+        )
+        alpha, fallback = self.guard_runtime().step(stick, buttons, raw, valid)
         self.guard_alpha = alpha
         units = self._guard.units
-        fallback = torch.as_tensor(fallback * units["action_scale"] + units["action_offset"])
-        alpha = torch.as_tensor(alpha)[:, None]
-        blend = alpha * action.double().cpu() + (1.0 - alpha) * fallback
-        return blend.to(dtype=action.dtype, device=action.device)
+        fallback = fallback * units["action_scale"] + units["action_offset"]
+        return alpha[:, None] * action + (1.0 - alpha[:, None]) * fallback
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
