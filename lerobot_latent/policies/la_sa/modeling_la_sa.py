@@ -146,7 +146,7 @@ class LaSaPolicy(LatentActionPolicy):
                 f"The la_sa policy reads '{key}' (the joint state and the goals), but the batch only has "
                 f"{sorted(batch)}; evaluate on an env with goals (e.g. --env.type=robosuite_feed)."
             )
-        rows = as_rows(batch[key], key, affine.shape[1], torch.float64).cpu()
+        rows = torch.from_numpy(as_rows(batch[key], key, affine.shape[1], np.float64))
         return ((rows - affine[1]) / affine[0]).numpy()
 
     @torch.no_grad()
@@ -165,8 +165,9 @@ class LaSaPolicy(LatentActionPolicy):
         valid = np.isfinite(joints).all(-1) & np.isfinite(goal_rows).all(-1)
         belief = self.tracker.step(joints, goal_rows, valid)
         phi = super().select_action({**batch, OBS_BELIEF: torch.as_tensor(belief)})
-        stick = as_rows(batch[config.latent_key], config.latent_key, config.latent_dim, torch.float64)
-        moving = valid & torch.isfinite(stick).all(-1).numpy() & ~self.in_deadband(stick).numpy()
+        stick = as_rows(batch[config.latent_key], config.latent_key, config.latent_dim, np.float64)
+        norm_sq = np.einsum("ij,ij->i", stick, stick)  # non-finite for a row with a NaN or inf
+        moving = valid & np.isfinite(norm_sq) & (norm_sq >= config.deadband * config.deadband)
         alpha = np.where(moving, config.assist_weight * confidence(belief, config.confidence), 0.0)
         self.assist_alpha = alpha
         rows = np.flatnonzero(alpha > 0)
