@@ -10,6 +10,7 @@ preprocessor → `select_action` → postprocessor pipeline. Target: p50 ≤ 15 
 """
 
 import argparse
+import copy
 import tempfile
 import time
 from collections.abc import Callable
@@ -89,19 +90,63 @@ def guard_rows(calls: int) -> list[tuple[str, np.ndarray]]:
                 item.save_pretrained(f"{tmp}/{guard}")
             controllers[guard] = LatentController.from_checkpoint(load_checkpoint(f"{tmp}/{guard}"))
     z, buttons = np.array([0.5, -0.3]), np.zeros(3)
-    familiar, far = states[1234], states[1234] + 1.5
-    rows = [("guard off (same run)", latencies_us(lambda: controllers["off"].step(z, familiar), calls))]
+    # A new state every call: along 10 training episodes with noise (the data's speed, 0.02 per joint
+    # and step; α = 1 throughout), and the same path shifted far from the data (α = 0).
+    walk = states[episodes >= 70] + rng.normal(0, 0.01, (600, 5))
+    paths = {"α = 1": walk, "α = 0": walk + 1.5}
+    rows = [("guard off (same run)", timed(lambda q: controllers["off"].step(z, q), walk, calls))]
     for guard in ("end_effector", "return"):
-        for name, q in (("α = 1", familiar), ("α = 0", far)):
-            controller = controllers[guard]
-            controller.reset()
-            rows.append(
-                (
-                    f"guard={guard}, {name}",
-                    latencies_us(lambda c=controller, q=q: c.step(z, q, buttons=buttons), calls),
+        for name, path in paths.items():
+            for label, controller in (
+                ("", controllers[guard]),
+                (" (871e899)", reference(controllers[guard])),
+            ):
+                controller.reset()
+                rows.append(
+                    (
+                        f"guard={guard}, {name}{label}",
+                        timed(lambda q, c=controller: c.step(z, q, buttons=buttons), path, calls),
+                    )
                 )
-            )
     return rows
+
+
+def timed(fn: Callable[[np.ndarray], object], path: np.ndarray, calls: int) -> np.ndarray:
+    """`latencies_us` of `fn` on the states of `path` in turn."""
+    states = iter(np.tile(path, (-(-(calls + 1000) // len(path)), 1)))
+    return latencies_us(lambda: fn(next(states)), calls)
+
+
+def reference(controller: LatentController) -> LatentController:
+    """The same controller running the guard code of commit 871e899 (the batch `Guard.step` with
+    SciPy's k-d tree query per step and the batch `joint_actions`), for the comparison in this run."""
+    guard = copy.copy(controller._guard)
+    guard.familiarity = copy.copy(guard.familiarity)
+    familiarity = guard.familiarity
+
+    def nearest_one(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not np.isfinite(state.dot(state)):
+            return np.array([np.inf]), state[None].copy()
+        distances, index = familiarity.tree.query(
+            (state - familiarity.mean) / familiarity.std, k=familiarity.k
+        )
+        index = index if familiarity.k == 1 else index[0]
+        return np.array([np.mean(distances) / familiarity.scale]), familiarity.states[index][None]
+
+    familiarity._nearest_one = nearest_one
+    old = copy.copy(controller)
+    old._guard = guard
+
+    def guard_step(z, q, buttons, finite):
+        buttons = np.zeros(3) if buttons is None else np.nan_to_num(np.asarray(buttons, dtype=np.float64))
+        stick = z if finite else np.zeros(len(z))
+        state = q if finite else np.zeros(len(q))
+        alpha, fallback = guard.step(stick[None], buttons[None], state[None], np.array([finite]))
+        old.guard_alpha = float(alpha[0])
+        return old.guard_alpha, fallback[0]
+
+    old._guard_step = guard_step
+    return old
 
 
 def main() -> None:

@@ -103,7 +103,16 @@ class Familiarity:
         self.mean, self.std = parts.mean, parts.std
         self.scale, self.threshold = parts.scale, parts.threshold
         self.states = parts.states
-        self.tree = cKDTree(self._standardize(parts.states))
+        standardized = self._standardize(parts.states)
+        self.standardized = standardized
+        self.tree = cKDTree(standardized)
+        #: The last `nearest_one` query (`bounds_one`): its state, the sum of its k nearest distances and
+        #: their indices, and the gap between its two nearest; None before the first.
+        self._last: tuple[np.ndarray, float, np.ndarray] | None = None
+        self._last_gap = 0.0
+        # `nearest_state_one`: |x − p|² = |x|² − 2 (x·p − |p|²/2), so the nearest p maximizes the bracket.
+        self._columns = np.asfortranarray(standardized)
+        self._half_squares = 0.5 * np.einsum("ij,ij->i", standardized, standardized)
 
     def novelty(self, states: np.ndarray) -> np.ndarray:
         """Novelty of every state, `(T,)` (1: as far as a typical held-out demonstration; a state with a
@@ -131,12 +140,56 @@ class Familiarity:
         return novelty, nearest
 
     def _nearest_one(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`nearest` of one state `(d,)`: the same query, without the batch's overhead (a control step)."""
+        """`nearest` of one state `(d,)`: `nearest_one` as arrays."""
+        novelty, nearest = self.nearest_one(state)
+        return np.array([novelty]), nearest[None].copy()
+
+    def nearest_one(self, state: np.ndarray) -> tuple[float, np.ndarray]:
+        """Novelty and nearest training state of one state `(d,)` (a control step: one k-d tree query
+        without the batch's overhead; `inf` and the state itself if not finite). The returned state is a
+        view of the stored states: do not modify it."""
         if not np.isfinite(state.dot(state)):
-            return np.array([np.inf]), state[None].copy()
+            return float("inf"), state
         distances, index = self.tree.query((state - self.mean) / self.std, k=self.k)
-        index = index if self.k == 1 else index[0]
-        return np.array([np.mean(distances) / self.scale]), self.states[index][None]
+        distances, index = np.atleast_1d(distances), np.atleast_1d(index)
+        total = float(np.sum(distances))
+        self._last = (state.copy(), total, index)
+        self._last_gap = float(distances[1] - distances[0]) if len(distances) > 1 else 0.0
+        return total / self.k / self.scale, self.states[index[0]]
+
+    def bounds_one(self, state: np.ndarray) -> tuple[float, float, np.ndarray | None]:
+        """What the last `nearest_one` query proves about one finite state `(d,)` without a search:
+        bounds on its novelty and its nearest training state if it cannot have changed (else `None`);
+        `(0, inf, None)` before any query.
+
+        Each distance to a training state is 1-Lipschitz in the (standardized) state, and so is the mean
+        of the k smallest, so after moving δ the novelty is within ±δ/scale of the last one; the last
+        nearest stays the nearest while 2δ is below the gap to the second nearest."""
+        if self._last is None:
+            return 0.0, float("inf"), None
+        last_state, last_total, last_index = self._last
+        moved = (state - last_state) / self.std
+        delta = float(np.sqrt(moved.dot(moved)))
+        unit = self.k * self.scale
+        nearest = self.states[last_index[0]] if 2.0 * delta < self._last_gap else None
+        return max(last_total - self.k * delta, 0.0) / unit, (last_total + self.k * delta) / unit, nearest
+
+    def upper_bound_one(self, state: np.ndarray) -> float:
+        """A tighter upper bound on the novelty of one finite state `(d,)` than `bounds_one`'s: the mean
+        distance to the last `nearest_one` query's k nearest training states (any k states bound the k
+        nearest); `inf` before any query."""
+        if self._last is None:
+            return float("inf")
+        offsets = self.standardized[self._last[2]] - (state - self.mean) / self.std
+        return float(np.sqrt(np.einsum("ij,ij->i", offsets, offsets)).sum()) / (self.k * self.scale)
+
+    def nearest_state_one(self, state: np.ndarray) -> np.ndarray:
+        """The nearest training state of one finite state `(d,)` by brute force (one matrix-vector
+        product, no novelty): the k-d tree's up to float rounding among (almost) exactly tied states, and
+        cheaper far from the data, where the tree visits many cells."""
+        scores = self._columns.dot((state - self.mean) / self.std)
+        scores -= self._half_squares
+        return self.states[scores.argmax()]
 
     def _standardize(self, states: np.ndarray) -> np.ndarray:
         return (states - self.mean) / self.std

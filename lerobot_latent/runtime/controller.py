@@ -257,17 +257,15 @@ class LatentController:
         np.maximum(command, self.action_min, out=command)
         return command
 
-    def _guard_step(self, z: np.ndarray, q: np.ndarray, buttons, finite: bool) -> tuple[float, np.ndarray]:
-        """α and the fallback's command of this step (the guard's state advances, as in `select_action`)."""
-        if buttons is None:
-            buttons = np.zeros(len(BUTTONS))
-        else:
-            buttons = np.nan_to_num(_as_vector(buttons, "buttons", len(BUTTONS)))
-        stick = z if finite else np.zeros(self.latent_dim)
-        state = q if finite else np.zeros(self.state_dim)
-        alpha, fallback = self._guard.step(stick[None], buttons[None], state[None], np.array([finite]))
-        self.guard_alpha = float(alpha[0])
-        return self.guard_alpha, fallback[0]
+    def _guard_step(
+        self, z: np.ndarray, q: np.ndarray, buttons, finite: bool
+    ) -> tuple[float, np.ndarray | None]:
+        """α and the fallback's command of this step (`None`: no share; the guard's state advances, as in
+        `select_action`)."""
+        if buttons is not None:
+            buttons = _as_vector(buttons, "buttons", len(BUTTONS))
+        self.guard_alpha, fallback = self._guard.step_one(z, buttons, q, finite)
+        return self.guard_alpha, fallback
 
     def _network(self, x: np.ndarray) -> np.ndarray:
         """The folded decoder network on its input `x` (the clipped latent, then q if conditional)."""

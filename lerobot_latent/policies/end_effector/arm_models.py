@@ -17,9 +17,11 @@ from __future__ import annotations
 import abc
 import functools
 import importlib.util
+import math
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from lerobot_latent.tasks.planar import kinematics
 
@@ -133,6 +135,20 @@ class PlanarArmModel(ArmModel):
         return kinematics.end_effector(q, self.link_length, self.base_position)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
+        if q.ndim == 1:
+            # `kinematics.jacobian` of one state in plain floats (the same sums, far fewer NumPy calls).
+            angle, sines, cosines = 0.0, [], []
+            for joint in q.tolist():
+                angle += joint
+                sines.append(math.sin(angle))
+                cosines.append(math.cos(angle))
+            rows = [[0.0] * len(sines), [0.0] * len(sines), [1.0] * len(sines)]
+            x = y = 0.0
+            for i in range(len(sines) - 1, -1, -1):
+                x += sines[i]
+                y += cosines[i]
+                rows[0][i], rows[1][i] = -self.link_length * x, self.link_length * y
+            return np.array(rows)
         positional = kinematics.jacobian(q, self.link_length)
         return np.vstack([positional, np.ones((1, self.n_joints))])
 
@@ -142,6 +158,14 @@ def joint_velocity(
 ) -> np.ndarray:
     """Joint velocities `J^T (J J^T + λ² I)^-1 v` for the twist `v`, scaled down uniformly (keeping the
     direction of motion) until every joint is within `±max_joint_velocity`."""
+    if jac.ndim == 2 and jac.size:
+        # One Jacobian: the same product with fewer NumPy calls (the control step's fallback).
+        jjt = jac.dot(jac.T)
+        jjt.ravel()[:: len(jjt) + 1] += damping**2
+        # J Jᵀ + λ² I is symmetric positive definite for λ > 0: LAPACK's Cholesky solve, called directly.
+        solution, info = dposv(jjt, twist)[1:]
+        q_dot = jac.T.dot(solution if info == 0 else np.linalg.solve(jjt, twist))
+        return q_dot / max(1.0, float(np.abs(q_dot).max()) / max_joint_velocity)
     q_dot = kinematics.damped_least_squares(jac, twist, damping)
     peak = np.max(np.abs(q_dot)) if q_dot.size else 0.0
     return q_dot / max(1.0, peak / max_joint_velocity)

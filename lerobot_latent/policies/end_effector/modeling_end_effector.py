@@ -63,6 +63,8 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         self.switcher = ModeSwitcher(mode_map, config.dwell_steps)
         self._arm: ArmModel | None = None
         self._gripper_state: np.ndarray | None = None
+        #: `joint_action_one`'s joints, action size and gripper flag (read from the config once).
+        self._sizes: tuple[int, int, bool] | None = None
 
     @property
     def arm(self) -> ArmModel:
@@ -165,6 +167,29 @@ class EndEffectorPolicy(SafeLoadingPolicy, PreTrainedPolicy):
             if self.config.has_gripper:
                 action[row, -1] = self._gripper_state[row]
         action[~np.isfinite(action).all(-1)] = 0.0
+        return action
+
+    def joint_action_one(self, stick: np.ndarray, buttons: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """`joint_actions` of a batch of one valid row (finite stick `(axes,)`, buttons and state), without
+        the batch's overhead: the same action and state updates (a test compares them)."""
+        twist = self.switcher.step_one(stick, buttons[MODE])
+        if self._gripper_state is None or len(self._gripper_state) != 1:
+            self._gripper_state = np.zeros(1)
+        button = buttons[GRIPPER]
+        if button > 0.5 or button < -0.5:
+            self._gripper_state[0] = 1.0 if button > 0.5 else -1.0
+        if self._sizes is None:
+            config = self.config
+            self._sizes = (config.n_joints, config.action_dim, config.has_gripper)
+        n_joints, action_dim, has_gripper = self._sizes
+        action = np.zeros(action_dim)
+        action[:n_joints] = joint_velocity(
+            self.arm.jacobian(state[:n_joints]), twist, self.config.damping, self.config.max_joint_velocity
+        )
+        if has_gripper:
+            action[-1] = self._gripper_state[0]
+        if not np.isfinite(action.dot(action)):
+            action[:] = 0.0
         return action
 
     @torch.no_grad()

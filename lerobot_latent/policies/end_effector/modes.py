@@ -122,6 +122,21 @@ class ModeSwitcher:
         twist = np.einsum("bca,ba->bc", self.mode_map.matrices[self.mode], np.clip(stick, -1.0, 1.0))
         return np.where(moving[:, None], twist, 0.0)
 
+    def step_one(self, stick: np.ndarray, mode_button: float) -> np.ndarray:
+        """`step` of a batch of one valid row, with scalar state updates: the twist `(n_components,)`."""
+        self._ensure(1)
+        pressed = bool(mode_button > PRESSED)
+        if pressed and not self.was_pressed[0]:
+            self.mode[0] = (self.mode[0] + 1) % self.mode_map.n_modes
+            self.dwell[0] = self.dwell_steps
+        self.was_pressed[0] = pressed
+        dwell = int(self.dwell[0])
+        self.moving = np.array([dwell == 0])
+        self.dwell[0] = max(dwell - 1, 0)
+        if dwell:
+            return np.zeros(self.mode_map.matrices.shape[1])
+        return self.mode_map.matrices[self.mode[0]].dot(np.clip(stick, -1.0, 1.0))
+
     def branch(self, rows: int, mode: int | None = None) -> ModeSwitcher:
         """A new switcher whose state is this one's row 0 repeated `rows` times (a fresh state if there is
         none yet), optionally in `mode` with no dwell (the mode once a switch to it is over); this

@@ -163,6 +163,9 @@ def fit_familiarity(config: LatentActionConfig, states: np.ndarray, episodes: np
 class EndEffectorFallback:
     """The stick drives the `end_effector` policy (its mapping, modes and mode button)."""
 
+    #: The command does not use the nearest training state.
+    needs_nearest = False
+
     def __init__(self, config: LatentActionConfig):
         d = config.input_features[OBS_STATE].shape[0]
         ee = EndEffectorConfig(
@@ -190,6 +193,10 @@ class EndEffectorFallback:
         inputs = {"stick": stick / self.latent_range, "buttons": buttons, "state": state}
         return self.policy.joint_actions(inputs, rows)
 
+    def command_one(self, stick, buttons, state, nearest) -> np.ndarray:
+        """`command` of one row that runs (the end_effector policy's `joint_action_one`)."""
+        return self.policy.joint_action_one(stick / self.latent_range, buttons, state)
+
     def reset(self) -> None:
         self.policy.reset()
 
@@ -202,6 +209,9 @@ class EndEffectorFallback:
 class ReturnFallback:
     """Toward the nearest demonstrated state: on each velocity entry (the task's declaration),
     ‖stick‖/range · (nearest − s) / `guard_return_s`, scaled down uniformly into the action limits."""
+
+    #: The command moves toward the nearest training state.
+    needs_nearest = True
 
     def __init__(self, config: LatentActionConfig, units: dict[str, np.ndarray]):
         velocity_of = config.action_velocity_of(
@@ -219,6 +229,9 @@ class ReturnFallback:
         self.state_entries = np.array([i for i in velocity_of if i is not None])
         self.latent_range, self.seconds = config.latent_range, config.guard_return_s
         self.low, self.high = units["action_low"], units["action_high"]
+        # `command_one`'s limits of the velocity entries (a limit of the wrong sign never binds).
+        high, low = self.high[self.action_entries], self.low[self.action_entries]
+        self._high, self._low = np.where(high > 0, high, np.inf), np.where(low < 0, low, -np.inf)
 
     def command(self, stick, buttons, state, nearest, rows) -> np.ndarray:
         """The motion toward `nearest` (action units) for the `rows` (the others: zero)."""
@@ -232,6 +245,17 @@ class ReturnFallback:
         ratio = np.maximum(ratio, np.where(velocity < 0, velocity / np.where(low < 0, low, -np.inf), 0.0))
         action[:, self.action_entries] = velocity / np.maximum(1.0, ratio.max(axis=1, initial=0.0))[:, None]
         action[~rows] = 0.0
+        return action
+
+    def command_one(self, stick, buttons, state, nearest) -> np.ndarray:
+        """`command` of one row that runs, on vectors."""
+        magnitude = min(float(np.sqrt(stick.dot(stick))), self.latent_range) / self.latent_range
+        velocity = (nearest[self.state_entries] - state[self.state_entries]) * (magnitude / self.seconds)
+        ratio = max(
+            float((velocity / self._high).max(initial=0.0)), float((velocity / self._low).max(initial=0.0))
+        )
+        action = np.zeros(len(self.low))
+        action[self.action_entries] = velocity / max(1.0, ratio)
         return action
 
     def reset(self) -> None:
@@ -266,6 +290,12 @@ class Guard:
         self.units = model.units()
         self.fallback = make_fallback(config, self.units)
         self.alpha: np.ndarray | None = None
+        # `step_one` skips the search where the novelty bounds prove α* is exactly 1 (below the ramp)
+        # or 0 (beyond it), with a margin far above the float rounding of `ramp`.
+        self._threshold = self.familiarity.threshold
+        self._ramp_start = config.guard_ramp_start * self._threshold * (1.0 - 1e-9)
+        self._ramp_end = config.guard_ramp_end * self._threshold * (1.0 + 1e-9)
+        self._no_buttons = np.zeros(len(BUTTONS))
 
     def reset(self) -> None:
         """New episodes: α starts at the first state's ramp, the fallback in its first mode."""
@@ -296,6 +326,45 @@ class Guard:
                 target if first else follow(previous, target, config.guard_play, config.guard_max_change)
             )
         return self.alpha.copy(), nearest
+
+    def step_one(
+        self, stick: np.ndarray, buttons: np.ndarray | None, state: np.ndarray, valid: bool
+    ) -> tuple[float, np.ndarray | None]:
+        """`step` for one episode (`LatentController.step`), without the batch's overhead: α and the
+        fallback's command `(action_dim,)`, or `None` where the fallback has no share (α = 1 or an
+        invalid input). `buttons`: the raw `(gripper, mode, done)` (non-finite entries read as not
+        pressed), `None`: none pressed. The same α and commands as `step` with one row (a test)."""
+        config = self.config
+        if self.alpha is None or len(self.alpha) != 1:
+            self.alpha, first = np.ones(1), True
+        else:
+            first = False
+        if not valid:
+            return float(self.alpha[0]), None
+        familiarity, needs_nearest = self.familiarity, self.fallback.needs_nearest
+        lower, upper, nearest = familiarity.bounds_one(state)
+        if self._ramp_start < upper and lower < self._ramp_end:
+            upper = min(upper, familiarity.upper_bound_one(state))
+        if upper <= self._ramp_start:
+            target = 1.0
+        elif lower >= self._ramp_end:
+            target = 0.0
+        else:
+            novelty, nearest = familiarity.nearest_one(state)
+            target = ramp(novelty, self._threshold, config.guard_ramp_start, config.guard_ramp_end)
+        alpha = (
+            target
+            if first
+            else follow(float(self.alpha[0]), target, config.guard_play, config.guard_max_change)
+        )
+        if alpha < 1.0 and nearest is None and needs_nearest:
+            nearest = familiarity.nearest_state_one(state)
+        self.alpha[0] = alpha
+        if alpha >= 1.0:
+            return alpha, None
+        # Non-finite buttons need no replacing: every comparison with NaN is false (not pressed).
+        buttons = self._no_buttons if buttons is None else buttons
+        return alpha, self.fallback.command_one(stick, buttons, state, nearest)
 
     def step(
         self, stick: np.ndarray, buttons: np.ndarray, state: np.ndarray, valid: np.ndarray
