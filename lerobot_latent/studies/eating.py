@@ -5,7 +5,8 @@ record the Feed demonstrations (`--eating.data`: the scripted demonstrator's, or
 of a separate population using those four levels, `studies.harmonic`), train a 2-DoF cVAE with the fast
 trainer, align it with the stick, then run every condition through LeRobot's `eval_policy_all` with the
 same simulated participants (the expert control, `--operator.type=expert`, is given each condition's
-checkpoint for its oracle).
+checkpoint for its oracle). `--eating.guarded=true` adds `cvae_guarded`, the same cVAE with the guard
+(docs/guard.md).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from tqdm import tqdm
 
 from lerobot_latent.checkpoints.make_interface import make_interface
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
+from lerobot_latent.policies.end_effector.configuration_end_effector import EndEffectorConfig
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
 from lerobot_latent.runtime.decoder import LatentDecoder
@@ -35,6 +37,11 @@ from lerobot_latent.training.trainer import train_latent_policy
 #: The study's conditions: ours, then the four HARMONIC shared-autonomy levels.
 ASSIST_LEVELS = ("no_assist", "low_assist", "high_assist", "full_assist")
 CONDITIONS = ("cvae", *ASSIST_LEVELS)
+#: The opt-in condition (`--eating.guarded=true`): the same cVAE trained with the guard (docs/guard.md).
+GUARDED = "cvae_guarded"
+#: Its guard's fallback: the stick drives the `end_effector` policy's Panda teleoperation in HARMONIC's
+#: three modes (the shared-autonomy levels' modes), so the participant always has a way back.
+GUARDED_FALLBACK = "end_effector"
 #: What the cVAE can be trained on (`--eating.data`).
 DATA = ("scripted", "harmonic")
 #: The paper's numbers (§VI-A): cVAE successes, and the t-tests of cVAE against High Assist, t(158).
@@ -79,6 +86,9 @@ class EatingSettings:
             and the relabeling together were the best recipe on the validation population for the
             population expert and the learning operator alike (docs/studies.md, the causal table).
         workers: Recording processes.
+        guarded: Also run `cvae_guarded`: the same cVAE (same data, recipe and seed) trained with
+            `--policy.guard=end_effector` (docs/guard.md), with the same participants; its trials report
+            `fallback_share` and `hand_overs`. Off by default (the study's default outputs unchanged).
     """
 
     participants: int = 10
@@ -96,13 +106,19 @@ class EatingSettings:
     start_noise: float = 0.05
     dart_noise: float = 0.03
     workers: int = 2
+    guarded: bool = False
+
+    def conditions(self) -> tuple[str, ...]:
+        """The conditions this study runs, in order (`cvae_guarded` last, with `guarded`)."""
+        return (*CONDITIONS, GUARDED) if self.guarded else CONDITIONS
 
     def demonstrations_env(self) -> RobosuiteFeedConfig:
         """The Feed task the demonstrations are recorded in (its perturbed starts)."""
         return RobosuiteFeedConfig(start_noise=self.start_noise)
 
-    def cvae_config(self) -> LatentActionConfig:
-        """The study's cVAE, with its training recipe."""
+    def cvae_config(self, guard: str = "off") -> LatentActionConfig:
+        """The study's cVAE, with its training recipe (`guard`: `--policy.guard`, the `cvae_guarded`
+        condition's `end_effector`)."""
         relabel = {}
         if self.relabel_copies:
             relabel = {
@@ -111,7 +127,7 @@ class EatingSettings:
                 "relabel_horizon": self.relabel_horizon,
                 "relabel_task": "robosuite_feed",
             }
-        return LatentActionConfig(model="cvae", latent_dim=self.latent_dim, **relabel)
+        return LatentActionConfig(model="cvae", latent_dim=self.latent_dim, guard=guard, **relabel)
 
     def participant_seeds(self, seed: int) -> range:
         """The study's participants with first seed `seed` (sub-env i of every condition is `seed + i`)."""
@@ -195,15 +211,17 @@ def eating_demonstrations(
 
 
 def train_aligned_cvae(
-    output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int
+    output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int, guard: str = "off"
 ) -> tuple[Path, dict]:
-    """Train the cVAE on `dataset`, align it with the stick; return its checkpoint and what was trained
-    (metrics, alignment and the dataset's root). A checkpoint saved by an earlier run is reused."""
-    path = output_dir / "models" / "cvae"
+    """Train the cVAE on `dataset` (with `guard`: the `cvae_guarded` condition's, in `models/cvae_guarded`;
+    the fast trainer fits the guard on its training split), align it with the stick; return its
+    checkpoint and what was trained (metrics, alignment and the dataset's root). A checkpoint saved by
+    an earlier run is reused."""
+    path = output_dir / "models" / ("cvae" if guard == "off" else GUARDED)
     trained = saved_training(path)
     if trained is not None:
         return path, trained
-    result = train_latent_policy(settings.cvae_config(), dataset, steps=settings.train_steps, seed=seed)
+    result = train_latent_policy(settings.cvae_config(guard), dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
     env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
     decoder = LatentDecoder(result.policy, result.preprocessor, result.postprocessor, env.max_joint_velocity)
@@ -231,7 +249,15 @@ def prepare_eating(
     checkpoints = assist_checkpoints(output_dir, operator)
     dataset = eating_demonstrations(output_dir, settings, checkpoints, seed)
     cvae_path, trained = train_aligned_cvae(output_dir, settings, dataset, seed)
-    return {"cvae": (cvae_path, 1), **checkpoints}, trained
+    checkpoints = {"cvae": (cvae_path, 1), **checkpoints}
+    if settings.guarded:
+        guarded_path, trained[GUARDED] = train_aligned_cvae(
+            output_dir, settings, dataset, seed, GUARDED_FALLBACK
+        )
+        config = settings.cvae_config(GUARDED_FALLBACK)
+        modes = EndEffectorConfig(robot=config.guard_robot, modes=config.guard_modes).modes
+        checkpoints[GUARDED] = (guarded_path, len(modes))
+    return checkpoints, trained
 
 
 def eating_conditions(
@@ -247,11 +273,13 @@ def eating_conditions(
     and a condition found there is not run again (`--resume=true`).
     """
     trials = {}
-    for condition in tqdm(CONDITIONS, desc="eating study", unit="condition"):
+    for condition in tqdm(settings.conditions(), desc="eating study", unit="condition"):
         path, num_modes = checkpoints[condition]
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
         )
+        if condition == GUARDED:  # the env reports the guard's α: the trials' fallback share, hand-overs
+            env_cfg.guard = str(path)
         saved = None if output_dir is None else output_dir / "conditions" / f"{condition}.json"
         if saved is not None and saved.is_file():  # finished by an earlier run (`--resume=true`)
             trials[condition] = read_trials(saved)

@@ -31,6 +31,7 @@ from pathlib import Path
 from types import FrameType
 
 import datasets
+import numpy as np
 import torch
 from lerobot.configs import parser
 
@@ -40,7 +41,7 @@ from lerobot_latent.foundations.operator_contract import OperatorConfig, default
 from lerobot_latent.recording.episodes import DartNoise
 from lerobot_latent.studies.cooking import CookingSettings, phase_rates, prepare_cooking, write_cooking
 from lerobot_latent.studies.demonstrations import StudyInterrupted, demonstration_coverage
-from lerobot_latent.studies.eating import PAPER, EatingSettings, eating_conditions, prepare_eating
+from lerobot_latent.studies.eating import GUARDED, PAPER, EatingSettings, eating_conditions, prepare_eating
 from lerobot_latent.studies.figures import MEASURES, bars_figure, measure_values, trajectories_figure
 from lerobot_latent.studies.grasp import GraspSettings, prepare_grasp, run_grasp_study
 from lerobot_latent.studies.out_of_distribution import out_of_distribution, out_of_distribution_markdown
@@ -159,7 +160,22 @@ def results_of(trials: dict[str, list[Trial]], coverage: StateCoverage) -> dict:
     results["tests"] = [t_test(values, measure, "high_assist", "cvae") for measure in TESTED]
     results["out_of_distribution"] = out_of_distribution(trials, coverage)
     results["out_of_distribution_threshold"] = coverage.threshold
+    if GUARDED in trials:
+        results["guard"] = {GUARDED: guard_summary(trials[GUARDED])}
     return results
+
+
+def guard_summary(trials: list[Trial]) -> dict:
+    """The guarded condition's hand-overs: the mean share of steps with the fallback in control, the mean
+    and largest number of hand-overs per trial, and the trials that were ever handed over."""
+    hand_overs = [trial.hand_overs for trial in trials]
+    return {
+        "fallback_share_mean": float(np.mean([trial.fallback_share for trial in trials])),
+        "hand_overs_mean": float(np.mean(hand_overs)),
+        "hand_overs_max": int(max(hand_overs)),
+        "trials_handed_over": int(sum(trial.fallback_share > 0 for trial in trials)),
+        "trials": len(trials),
+    }
 
 
 def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str) -> str:
@@ -192,6 +208,15 @@ def results_markdown(results: dict, trials: dict[str, list[Trial]], header: str)
     lines += out_of_distribution_markdown(
         results["out_of_distribution"], results["out_of_distribution_threshold"]
     )
+    if "guard" in results:
+        guard = results["guard"][GUARDED]
+        lines += [
+            "",
+            f"{GUARDED} (the cVAE with `--policy.guard=end_effector`, docs/guard.md): the fallback in "
+            f"control on {100 * guard['fallback_share_mean']:.1f}% of the steps (mean over trials); "
+            f"{guard['trials_handed_over']}/{guard['trials']} trials ever under the fallback; hand-overs per "
+            f"trial {guard['hand_overs_mean']:.2f} on average, at most {guard['hand_overs_max']}.",
+        ]
     return "\n".join(lines) + "\n"
 
 
