@@ -90,9 +90,11 @@ def guard_rows(calls: int) -> list[tuple[str, np.ndarray]]:
                 item.save_pretrained(f"{tmp}/{guard}")
             controllers[guard] = LatentController.from_checkpoint(load_checkpoint(f"{tmp}/{guard}"))
     z, buttons = np.array([0.5, -0.3]), np.zeros(3)
-    # A new state every call: along 10 training episodes with noise (the data's speed, 0.02 per joint
-    # and step; α = 1 throughout), and the same path shifted far from the data (α = 0).
-    walk = states[episodes >= 70] + rng.normal(0, 0.01, (600, 5))
+    # A new state every call: back and forth along one training episode with noise (a continuous path
+    # at the data's speed, 0.02 per joint and step; α = 1 throughout), and the same path shifted far from
+    # the data (α = 0).
+    episode = states[episodes == 70]
+    walk = np.concatenate([episode, episode[::-1]]) + rng.normal(0, 0.01, (2 * len(episode), 5))
     paths = {"α = 1": walk, "α = 0": walk + 1.5}
     rows = [("guard off (same run)", timed(lambda q: controllers["off"].step(z, q), walk, calls))]
     for guard in ("end_effector", "return"):
