@@ -5,7 +5,8 @@ record the Feed demonstrations (`--eating.data`: the scripted demonstrator's, or
 of a separate population using those four levels, `studies.harmonic`), train a 2-DoF cVAE with the fast
 trainer, align it with the stick, then run every condition through LeRobot's `eval_policy_all` with the
 same simulated participants (the expert control, `--operator.type=expert`, is given each condition's
-checkpoint for its oracle).
+checkpoint for its oracle). `--eating.extra_conditions='[cvae_guarded]'` adds `cvae_guarded`, the same cVAE with the guard
+(docs/guard.md).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from tqdm import tqdm
 
 from lerobot_latent.checkpoints.make_interface import make_interface
 from lerobot_latent.foundations.operator_contract import OperatorConfig, default_operator_config
+from lerobot_latent.policies.end_effector.configuration_end_effector import EndEffectorConfig
 from lerobot_latent.policies.la_sa import LaSaConfig, LaSaPolicy
 from lerobot_latent.policies.latent_action import LatentActionConfig
 from lerobot_latent.policies.shared_autonomy import SharedAutonomyConfig
@@ -37,9 +39,14 @@ from lerobot_latent.training.trainer import train_latent_policy
 #: The study's conditions: ours, then the four HARMONIC shared-autonomy levels.
 ASSIST_LEVELS = ("no_assist", "low_assist", "high_assist", "full_assist")
 CONDITIONS = ("cvae", *ASSIST_LEVELS)
+#: The guarded condition: the same cVAE trained with the guard (docs/guard.md).
+GUARDED = "cvae_guarded"
+#: Its guard's fallback: the stick drives the `end_effector` policy's Panda teleoperation in HARMONIC's
+#: three modes (the shared-autonomy levels' modes), so the participant always has a way back.
+GUARDED_FALLBACK = "end_effector"
 #: Conditions a run adds only when asked (`--eating.extra_conditions`): `la_sa`, latent actions with
-#: shared autonomy (Jeon, Losey and Sadigh, RSS 2020; docs/la_sa.md).
-EXTRA_CONDITIONS = ("la_sa",)
+#: shared autonomy (Jeon, Losey and Sadigh, RSS 2020; docs/la_sa.md), and `cvae_guarded`.
+EXTRA_CONDITIONS = ("la_sa", GUARDED)
 #: What the cVAE can be trained on (`--eating.data`).
 DATA = ("scripted", "harmonic")
 #: The paper's numbers (§VI-A): cVAE successes, and the t-tests of cVAE against High Assist, t(158).
@@ -86,8 +93,11 @@ class EatingSettings:
         workers: Processes: of the recording, and of the conditions (one condition per process at a
             time; the trials do not depend on it).
         extra_conditions: Conditions run after `CONDITIONS`, with the same participants, only when listed
-            here (`EXTRA_CONDITIONS`; e.g. `--eating.extra_conditions='[la_sa]'`): `la_sa` is trained on
-            the cVAE's data with the cVAE's recipe and aligned with the stick at the uniform belief.
+            here (`EXTRA_CONDITIONS`; e.g. `--eating.extra_conditions='[la_sa,cvae_guarded]'`): `la_sa` is
+            trained on the cVAE's data with the cVAE's recipe and aligned with the stick at the uniform
+            belief; `cvae_guarded` is the same cVAE (same data, recipe and seed) trained with
+            `--policy.guard=end_effector` (docs/guard.md), its trials reporting `fallback_share` and
+            `hand_overs`.
     """
 
     participants: int = 10
@@ -123,9 +133,10 @@ class EatingSettings:
             }
         return {"model": "cvae", "latent_dim": self.latent_dim, **relabel}
 
-    def cvae_config(self) -> LatentActionConfig:
-        """The study's cVAE, with its training recipe."""
-        return LatentActionConfig(**self.cvae_recipe())
+    def cvae_config(self, guard: str = "off") -> LatentActionConfig:
+        """The study's cVAE, with its training recipe (`guard`: `--policy.guard`, the `cvae_guarded`
+        condition's `end_effector`)."""
+        return LatentActionConfig(**self.cvae_recipe(), guard=guard)
 
     def la_sa_config(self) -> LaSaConfig:
         """The `la_sa` condition's policy: the cVAE's recipe, the decoder also conditioned on the belief."""
@@ -226,14 +237,18 @@ def eating_demonstrations(
 def train_aligned_cvae(
     output_dir: Path, settings: EatingSettings, dataset: LeRobotDataset, seed: int, name: str = "cvae"
 ) -> tuple[Path, dict]:
-    """Train the cVAE (`name="la_sa"`: the `la_sa` policy) on `dataset`, align it with the stick (`la_sa`
+    """Train the cVAE (`name="la_sa"`: the `la_sa` policy; `"cvae_guarded"`: with the guard, which the
+    fast trainer fits on its training split) on `dataset`, align it with the stick (`la_sa`
     at the uniform belief); return its checkpoint and what was trained (metrics, alignment and the
     dataset's root). A checkpoint saved by an earlier run is reused."""
     path = output_dir / "models" / name
     trained = saved_training(path)
     if trained is not None:
         return path, trained
-    config = settings.la_sa_config() if name == "la_sa" else settings.cvae_config()
+    if name == "la_sa":
+        config = settings.la_sa_config()
+    else:
+        config = settings.cvae_config(GUARDED_FALLBACK if name == GUARDED else "off")
     result = train_latent_policy(config, dataset, steps=settings.train_steps, seed=seed)
     env = RobosuiteFeedConfig().make_env().unwrapped
     env.reset(seed=seed)  # the plate's place sets the stick's "toward the plate": the same every run
@@ -268,6 +283,11 @@ def prepare_eating(
     if "la_sa" in settings.extra_conditions:
         la_sa_path, trained["la_sa"] = train_aligned_cvae(output_dir, settings, dataset, seed, "la_sa")
         checkpoints["la_sa"] = (la_sa_path, 1)
+    if GUARDED in settings.extra_conditions:
+        guarded_path, trained[GUARDED] = train_aligned_cvae(output_dir, settings, dataset, seed, GUARDED)
+        config = settings.cvae_config(GUARDED_FALLBACK)
+        modes = EndEffectorConfig(robot=config.guard_robot, modes=config.guard_modes).modes
+        checkpoints[GUARDED] = (guarded_path, len(modes))
     return checkpoints, trained
 
 
@@ -290,6 +310,8 @@ def eating_conditions(
         env_cfg = feed_env_config(
             condition_operator(operator, path), num_modes, settings.latent_dim, settings.time_limit_s
         )
+        if condition == GUARDED:  # the env reports the guard's α: the trials' fallback share, hand-overs
+            env_cfg.guard = str(path)
         saved = _saved(output_dir, condition)
         if saved is not None and saved.is_file():  # finished by an earlier run (`--resume=true`)
             trials[condition] = read_trials(saved)
