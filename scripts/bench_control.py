@@ -255,7 +255,8 @@ def main() -> None:
         print(f"{name:38s}{cells}   {target}")
     if args.guard:
         torch.set_num_threads(1)
-        print(f"\n{'guarded step µs (871e899: the old guard code)':40s} {'p50':>9s} {'p99':>9s}   target p99 ≤ 100")
+        header = "guarded step µs (871e899: the old guard code)"
+        print(f"\n{header:40s} {'p50':>9s} {'p99':>9s}   target p99 ≤ 100")
         for name, values in guard_rows(args.calls):
             print(f"{name:40s} {np.percentile(values, 50):9.1f} {np.percentile(values, 99):9.1f}")
 

@@ -1,5 +1,6 @@
-"""`--eating.extra_conditions=[cvae_guarded]`: the eating study's `cvae_guarded` condition at a tiny size (the same data and
-recipe as `cvae`, trained with the guard, the same participants; its trials report the guard)."""
+"""`--eating.extra_conditions=[cvae_guarded]`: the eating study's `cvae_guarded` condition at a tiny
+size (the same data and recipe as `cvae`, trained with the guard, the same participants; its trials
+report the guard)."""
 
 import json
 

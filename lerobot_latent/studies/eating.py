@@ -5,8 +5,8 @@ record the Feed demonstrations (`--eating.data`: the scripted demonstrator's, or
 of a separate population using those four levels, `studies.harmonic`), train a 2-DoF cVAE with the fast
 trainer, align it with the stick, then run every condition through LeRobot's `eval_policy_all` with the
 same simulated participants (the expert control, `--operator.type=expert`, is given each condition's
-checkpoint for its oracle). `--eating.extra_conditions='[cvae_guarded]'` adds `cvae_guarded`, the same cVAE with the guard
-(docs/guard.md).
+checkpoint for its oracle). `--eating.extra_conditions='[cvae_guarded]'` adds `cvae_guarded`, the same
+cVAE with the guard (docs/guard.md).
 """
 
 from __future__ import annotations
