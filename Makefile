@@ -2,7 +2,8 @@
 VENV    := .venv
 PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
-PYTEST_ARGS ?=
+# The tests run on every core, one test file per worker (module fixtures are built once).
+PYTEST_ARGS ?= -n auto --dist loadfile
 
 # Headless robosuite and MuJoCo: no X server, no keyboard device.
 export PYNPUT_BACKEND := dummy
