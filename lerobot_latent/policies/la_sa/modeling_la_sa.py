@@ -16,14 +16,13 @@ from typing import Any
 
 import numpy as np
 import torch
-from lerobot.processor import NormalizerProcessorStep
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_latent.policies.la_sa.configuration_la_sa import OBS_BELIEF, LaSaConfig
 from lerobot_latent.policies.la_sa.tracking import GoalTracker, confidence, demonstration_beliefs
 from lerobot_latent.policies.latent_action.modeling_latent_action import LatentActionPolicy, as_rows
-from lerobot_latent.policies.latent_action.processor_latent_action import probe_affine
+from lerobot_latent.policies.latent_action.processor_latent_action import normalization_affines
 
 #: Buffers of the normalizations `select_action` undoes, `(2, dim)`: row 0 the scale, row 1 the offset of
 #: normalized = scale · value + offset.
@@ -63,19 +62,9 @@ class LaSaPolicy(LatentActionPolicy):
         if not hasattr(self, UNIT_BUFFERS[0]):
             return
         config = self.config
-        normalizer = NormalizerProcessorStep(
-            features={**config.input_features, **config.output_features},
-            norm_map=config.normalization_mapping,
-            stats=dataset_stats,
-        )
-        for name, key in zip(UNIT_BUFFERS[:2], (OBS_STATE, config.goal_key), strict=True):
-            dim = config.input_features[key].shape[0]
-            affine = probe_affine(
-                lambda x, key=key: normalizer._normalize_observation({key: x}, False)[key], dim
-            )
-            getattr(self, name).copy_(torch.stack(affine))
-        affine = probe_affine(lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim)
-        self.action_affine.copy_(torch.stack(affine))
+        affines = normalization_affines(config, dataset_stats, (OBS_STATE, config.goal_key))
+        for name, key in zip(UNIT_BUFFERS, (OBS_STATE, config.goal_key, ACTION), strict=True):
+            getattr(self, name).copy_(torch.stack(affines[key]))
 
     def dataset_keys(self) -> list[str]:
         """The dataset columns training reads: the recorded condition keys, the action and each frame's

@@ -30,7 +30,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
-from lerobot.processor import NormalizerProcessorStep
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
@@ -39,7 +38,10 @@ from lerobot_latent.policies.end_effector.configuration_end_effector import EndE
 from lerobot_latent.policies.end_effector.modeling_end_effector import EndEffectorPolicy
 from lerobot_latent.policies.familiarity import Familiarity, FamiliarityParts, calibrate, parts_problems
 from lerobot_latent.policies.latent_action.configuration_latent_action import LatentActionConfig
-from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
+from lerobot_latent.policies.latent_action.processor_latent_action import (
+    action_limits,
+    normalization_affines,
+)
 
 #: α below this: the fallback is in control (what teleop prints and the studies count).
 IN_CONTROL = 0.5
@@ -88,16 +90,8 @@ class GuardModel(nn.Module):
 
     def set_units(self, config: LatentActionConfig, dataset_stats: dict) -> None:
         """Store the state and action normalizations and the action limits of `dataset_stats`."""
-        normalizer = NormalizerProcessorStep(
-            features={**config.input_features, **config.output_features},
-            norm_map=config.normalization_mapping,
-            stats=dataset_stats,
-        )
-        d = config.input_features[OBS_STATE].shape[0]
-        state = probe_affine(
-            lambda x: normalizer._normalize_observation({OBS_STATE: x}, inverse=False)[OBS_STATE], d
-        )
-        action = probe_affine(lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim)
+        affines = normalization_affines(config, dataset_stats, (OBS_STATE,))
+        state, action = affines[OBS_STATE], affines[ACTION]
         low, high = action_limits(config, dataset_stats)
         values = [*state, *action, torch.tensor(low), torch.tensor(high)]
         for name, value in zip(UNIT_BUFFERS, values, strict=True):

@@ -44,7 +44,10 @@ from lerobot_latent.policies.latent_action.guard import (
     make_fallback,
 )
 from lerobot_latent.policies.latent_action.model_card import make_model_card
-from lerobot_latent.policies.latent_action.processor_latent_action import action_limits, probe_affine
+from lerobot_latent.policies.latent_action.processor_latent_action import (
+    action_limits,
+    normalization_affines,
+)
 from lerobot_latent.policies.latent_action.relabel import VelocitySemantics, relabel
 from lerobot_latent.policies.safe_loading import SafeLoadingPolicy
 
@@ -393,16 +396,8 @@ class LatentActionPolicy(SafeLoadingPolicy, PreTrainedPolicy):
         maps of `observation.state` and `action`, the action limits and the step 1 / `fps` (buffers not
         saved with the checkpoint; both trainers set them from the training statistics)."""
         config = self.config
-        normalizer = NormalizerProcessorStep(
-            features={**config.input_features, **config.output_features},
-            norm_map=config.normalization_mapping,
-            stats=dataset_stats,
-        )
-        state_dim = config.input_features[OBS_STATE].shape[0]
-        state = probe_affine(
-            lambda x: normalizer._normalize_observation({OBS_STATE: x}, inverse=False)[OBS_STATE], state_dim
-        )
-        action = probe_affine(lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim)
+        affines = normalization_affines(config, dataset_stats, (OBS_STATE,))
+        state, action = affines[OBS_STATE], affines[ACTION]
         low, high = action_limits(config, dataset_stats)
         for name, value in (
             ("relabel_state_affine", torch.stack(state)),
@@ -720,10 +715,7 @@ def saved_config(pretrained_name_or_path, kwargs: dict) -> dict:
 
 def gripper_affine(config: LatentActionConfig, dataset_stats: dict) -> Tensor:
     """`(scale, offset)` of the gripper entry's normalization: normalized = scale * value + offset."""
-    normalizer = NormalizerProcessorStep(
-        features=config.output_features, norm_map=config.normalization_mapping, stats=dataset_stats
-    )
-    scale, offset = probe_affine(lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim)
+    scale, offset = normalization_affines(config, dataset_stats)[ACTION]
     index = config.gripper_action_index
     return torch.stack([scale[index], offset[index]]).float()
 

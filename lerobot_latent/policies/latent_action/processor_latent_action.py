@@ -178,3 +178,26 @@ def probe_affine(
     (un)normalization mode is), probed at 0 and 1: `function(x) = scale * x + offset`."""
     values = function(torch.stack([torch.zeros(dim), torch.ones(dim)])).detach().double()
     return values[1] - values[0], values[0]
+
+
+def normalization_affines(
+    config: Any, dataset_stats: dict, keys: tuple[str, ...] = ()
+) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    """The policy's normalization of `dataset_stats` as per-dimension float64 `(scale, offset)`
+    (normalized = scale * value + offset), for each observation key of `keys` and for the action."""
+    normalizer = NormalizerProcessorStep(
+        features={**config.input_features, **config.output_features},
+        norm_map=config.normalization_mapping,
+        stats=dataset_stats,
+    )
+    affines = {
+        key: probe_affine(
+            lambda x, key=key: normalizer._normalize_observation({key: x}, inverse=False)[key],
+            config.input_features[key].shape[0],
+        )
+        for key in keys
+    }
+    affines[ACTION] = probe_affine(
+        lambda x: normalizer._normalize_action(x, inverse=False), config.action_dim
+    )
+    return affines
